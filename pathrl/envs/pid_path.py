@@ -1,0 +1,138 @@
+"""A unicycle steered by a PID path controller whose gains are the actions, from the
+path-following paper (Section II.B, Fig. 2, Eqs. 12-14).
+
+### Description
+A holonomic point sits ``epsilon`` ahead of the robot. ``e`` is its signed cross-track error to
+the path (positive to the left of the path's direction). A PID controller ``C_K(e)`` with gains
+``K = (K_p, K_i, K_d)`` mixes the path's normal ``V_p`` and its tangent ``V_f`` (Eq. 12)::
+
+    V_final = -C_K(e) V_p + V_f,     C_K(e) = K_p e + K_i \\int e dt + K_d de/dt
+
+The normalised ``V_final`` scaled by ``speed`` is the point's velocity ``(xdot_p, ydot_p)``, and
+feedback linearisation gives the robot's velocities (Eqs. 13-14)::
+
+    u     = xdot_p cos(theta) + ydot_p sin(theta)
+    omega = (-xdot_p sin(theta) + ydot_p cos(theta)) / epsilon
+
+The agent chooses the gains at every step. The integral and the previous error persist across
+steps (they are reset only with the episode), so the gains act: unlike the authors' public
+code, which reset them at every step. Before the point reaches the path, the reference is the
+straight line from where it started to the beginning of the path.
+
+### Dynamics
+Eqs. 1-3 with Euler steps of ``dt``, as in ``UnicyclePath-v0``.
+
+### Action space
+``Box(-1, 1, (3,), float32)``, mapped linearly to ``K_p`` in ``kp_range`` ([0, 5]), ``K_i`` in
+``ki_range`` ([0, 2]) and ``K_d`` in ``kd_range`` ([0, 1]); all ranges are non-negative.
+
+### Observation space
+``Box(-2 w, 2 w, (2 n_targets + 2,), float32)``: the targets in the robot's frame (Eq. 11),
+then ``e`` and the clipped integral of ``e``.
+
+### Reward
+Eq. 9, as in ``UnicyclePath-v0``, with ``omega`` from Eq. 14.
+
+### Starting state, episode end
+As in ``UnicyclePath-v0``.
+
+### Arguments
+Those of ``UnicyclePath-v0`` except the velocity ranges, plus ``epsilon=0.1``, ``speed=0.6``,
+``kp_range=(0, 5)``, ``ki_range=(0, 2)``, ``kd_range=(0, 1)``, ``integral_limit=5``.
+"""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+
+from pathrl._checks import check_action, check_interval, check_positive
+from pathrl.envs._path_env import PathFollowingEnv, to_range
+from pathrl.envs.paths import Path
+
+
+def pid_direction(e: float, e_integral: float, e_rate: float, gains, normal, tangent) -> np.ndarray:
+    """Eq. 12: the unit direction of ``V_final = -C_K(e) V_p + V_f``."""
+    kp, ki, kd = gains
+    c = kp * e + ki * e_integral + kd * e_rate
+    v = -c * np.asarray(normal) + np.asarray(tangent)
+    return v / np.linalg.norm(v)
+
+
+def feedback_linearisation(v_point, theta: float, epsilon: float) -> tuple[float, float]:
+    """Eqs. 13-14: the unicycle's ``(u, omega)`` that move the point ``epsilon`` ahead at ``v_point``."""
+    vx, vy = v_point
+    c, s = np.cos(theta), np.sin(theta)
+    return float(vx * c + vy * s), float((-vx * s + vy * c) / epsilon)
+
+
+class UnicyclePIDEnv(PathFollowingEnv):
+    """PID-gains path following (see the module docstring)."""
+
+    n_extra_obs = 2
+
+    def __init__(
+        self,
+        path="random",
+        epsilon: float = 0.1,
+        speed: float = 0.6,
+        kp_range=(0.0, 5.0),
+        ki_range=(0.0, 2.0),
+        kd_range=(0.0, 1.0),
+        integral_limit: float = 5.0,
+        **kwargs,
+    ):
+        self.epsilon = check_positive("epsilon", epsilon)
+        self.speed = check_positive("speed", speed)
+        self.gain_ranges = tuple(
+            check_interval(name, r, low=0.0)
+            for name, r in (("kp_range", kp_range), ("ki_range", ki_range), ("kd_range", kd_range))
+        )
+        self.integral_limit = check_positive("integral_limit", integral_limit)
+        super().__init__(path=path, **kwargs)
+        self.action_space = gym.spaces.Box(-1.0, 1.0, shape=(3,), dtype=np.float32)
+        self._approach: Path | None = None
+        self._e_prev = 0.0
+        self._e_int = 0.0
+
+    def tracked_point(self) -> np.ndarray:
+        """The holonomic point ``epsilon`` ahead of the robot."""
+        th = self.pose[2]
+        return self.pose[:2] + self.epsilon * np.array([np.cos(th), np.sin(th)])
+
+    def reference(self) -> tuple[float, np.ndarray, np.ndarray]:
+        """``(e, V_p, V_f)``: the signed error of the point, and the path's normal and tangent there."""
+        h = self.tracked_point()
+        if self.tracker.started:
+            tr = self.tracker
+            path, (s, _) = self.path, self.path.project(h, tr.s - tr.lookahead, tr.s + tr.lookahead)
+        else:
+            path = self._approach
+            s, _ = path.project(h)
+        return path.signed_error(h, s), path.normal(s), path.tangent(s)
+
+    def gains(self, action) -> np.ndarray:
+        """``(K_p, K_i, K_d)`` for a policy action in [-1, 1]^3."""
+        a = check_action(action, (3,))
+        return np.array([to_range(a[i], *self.gain_ranges[i]) for i in range(3)])
+
+    def on_reset(self) -> None:
+        start = self.tracked_point()
+        far = np.linalg.norm(start - self.path.start) > 1e-9
+        self._approach = Path([start, self.path.start]) if far else Path([start - 1e-3, start])
+        self._e_prev, _, _ = self.reference()
+        self._e_int = 0.0
+
+    def extra_obs(self) -> np.ndarray:
+        return np.array([self._e_prev, self._e_int])
+
+    def velocities(self, action):
+        k = self.gains(action)
+        e, normal, tangent = self.reference()
+        lim = self.integral_limit
+        self._e_int = float(np.clip(self._e_int + e * self.dt, -lim, lim))
+        e_rate = (e - self._e_prev) / self.dt
+        self._e_prev = e
+        v_point = self.speed * pid_direction(e, self._e_int, e_rate, k, normal, tangent)
+        u, omega = feedback_linearisation(v_point, self.pose[2], self.epsilon)
+        return u, omega, {"gains": k, "cross_track_error_point": e}

@@ -1,0 +1,62 @@
+"""A unicycle robot that follows a path with velocity actions, from the path-following paper
+(Section II.B, "Reinforcement Learning for Path Following").
+
+### Description
+A non-holonomic robot in a square field drives to the beginning of a path and follows it. The
+path is a :class:`~pathrl.envs.paths.Path`; the robot is told the target point a lookahead
+distance ahead of its progress along the path (progress never moves backwards).
+
+### Dynamics
+Eqs. 1-3, ``xdot = u cos(theta)``, ``ydot = u sin(theta)``, ``thetadot = omega``, Euler steps of
+``dt`` (0.1 s), see :func:`pathrl.envs._path_env.unicycle_step`.
+
+### Action space
+``Box(-1, 1, (2,), float32)``, mapped linearly to the forward velocity ``u`` in ``u_range``
+([0.2, 1.0]) and the rotational velocity ``omega`` in ``omega_range`` ([-2, 2]).
+
+### Observation space
+``Box(-2 w, 2 w, (2 n_targets,), float32)`` with ``w`` the field's width: the target in the
+robot's frame (Eq. 11), then ``n_targets - 1`` further targets spaced by the lookahead
+(the paper's future work 1).
+
+### Reward
+Eq. 9 exactly (:func:`pathrl.envs.rewards.path_following_reward`), with ``theta`` the heading
+to the first target in the robot's frame, ``d_goal`` its distance, ``omega`` the commanded
+rotational velocity and ``alpha = 10``. Its per-step maximum is ``10 + pi``.
+
+### Starting state
+A pose uniform in the field (0.5 inside its edges) with a uniform heading; the path is drawn
+from the path sampler at every reset (``options={"path": ..., "pose": ...}`` fixes either).
+
+### Episode end
+Terminated at the end of the path or when the robot leaves the field; truncated after
+``max_episode_steps`` steps.
+
+### Arguments
+``path="random"`` (``"line"``, ``"random"``, ``"star"``, a Path or a callable ``rng -> Path``;
+switch it between episodes with ``env.set_path_sampler``), ``lookahead=0.5``, ``n_targets=1``,
+``alpha=10``, ``field=(-5, 5)``, ``dt=0.1``, ``u_range=(0.2, 1.0)``, ``omega_range=(-2, 2)``,
+``goal_tolerance=0.3``, ``max_episode_steps=400``, ``render_mode=None``.
+"""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+
+from pathrl._checks import check_action, check_interval
+from pathrl.envs._path_env import PathFollowingEnv, to_range
+
+
+class UnicyclePathEnv(PathFollowingEnv):
+    """Velocity-action path following (see the module docstring)."""
+
+    def __init__(self, path="random", u_range=(0.2, 1.0), omega_range=(-2.0, 2.0), **kwargs):
+        self.u_range = check_interval("u_range", u_range)
+        self.omega_range = check_interval("omega_range", omega_range)
+        super().__init__(path=path, **kwargs)
+        self.action_space = gym.spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
+
+    def velocities(self, action):
+        a = check_action(action, (2,))
+        return float(to_range(a[0], *self.u_range)), float(to_range(a[1], *self.omega_range)), {}
