@@ -9,10 +9,9 @@ to follow" of Section II.B). Samplers give the paper's three kinds of path: a fi
 
 from __future__ import annotations
 
-from typing import Callable, Union
+from collections.abc import Callable
 
 import numpy as np
-
 
 PathSampler = Callable[[np.random.Generator], "Path"]
 
@@ -203,7 +202,7 @@ PATH_KINDS: dict[str, PathSampler] = {
 }
 
 
-def make_sampler(path: Union[str, Path, PathSampler]) -> PathSampler:
+def make_sampler(path: str | Path | PathSampler) -> PathSampler:
     """A sampler from a name (``"line"``, ``"random"``, ``"star"``), a fixed Path, or a callable."""
     if isinstance(path, Path):
         return lambda rng: path
