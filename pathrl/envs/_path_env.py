@@ -59,6 +59,7 @@ class PathFollowingEnv(gym.Env):
         dt: float = 0.1,
         goal_tolerance: float = 0.3,
         max_episode_steps: int = 400,
+        rotation_penalty: bool = True,
         render_mode: str | None = None,
     ):
         self.lookahead = check_positive("lookahead", lookahead)
@@ -68,6 +69,7 @@ class PathFollowingEnv(gym.Env):
         self.dt = check_positive("dt", dt)
         self.goal_tolerance = check_positive("goal_tolerance", goal_tolerance)
         self.max_episode_steps = check_int("max_episode_steps", max_episode_steps, low=1)
+        self.rotation_penalty = bool(rotation_penalty)
         if render_mode not in (None, *self.metadata["render_modes"]):
             raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
         self.render_mode = render_mode
@@ -141,7 +143,11 @@ class PathFollowingEnv(gym.Env):
         self.trajectory.append(self.pose.copy())
         self.tracker.update(self.tracked_point())
         rel = self.target_in_robot_frame()
-        reward = float(path_following_reward(heading_to(rel), np.hypot(*rel), omega, self.alpha))
+        reward = float(
+            path_following_reward(
+                heading_to(rel), np.hypot(*rel), omega, self.alpha, rotation=self.rotation_penalty
+            )
+        )
         out = bool(np.any(self.pose[:2] < self.field[0]) or np.any(self.pose[:2] > self.field[1]))
         terminated = self.tracker.finished or out
         truncated = (not terminated) and self._t >= self.max_episode_steps

@@ -36,7 +36,8 @@ Terminated at the end of the path or when the robot leaves the field; truncated 
 ``path="random"`` (``"line"``, ``"random"``, ``"star"``, a Path or a callable ``rng -> Path``;
 switch it between episodes with ``env.set_path_sampler``), ``lookahead=0.5``, ``n_targets=1``,
 ``alpha=10``, ``field=(-5, 5)``, ``dt=0.1``, ``u_range=(0.2, 1.0)``, ``omega_range=(-2, 2)``,
-``goal_tolerance=0.3``, ``max_episode_steps=400``, ``render_mode=None``.
+``goal_tolerance=0.3``, ``max_episode_steps=400``, ``rotation_penalty=True`` (False drops
+Eq. 9's R_rotation, for the reward-shaping notebook), ``render_mode=None``.
 """
 
 from __future__ import annotations

@@ -1,0 +1,1 @@
+"""Analysis: state-space coverage, evaluation protocols and plots."""

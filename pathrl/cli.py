@@ -1,0 +1,82 @@
+"""The command line: ``pathrl reproduce | grade | assign | autograder``.
+
+Each subcommand is a thin face over one library function; see ``pathrl <command> --help``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+
+def _reproduce(args) -> int:
+    if args.experiment == "exploration":
+        from pathrl.experiments.exploration import reproduce
+
+        reproduce(seeds=args.seeds, steps=args.steps, jobs=args.jobs, quick=args.quick, out=args.out)
+    else:
+        from pathrl.experiments.path_following import reproduce
+
+        reproduce(seeds=args.seeds, steps=args.steps, jobs=args.jobs, quick=args.quick, out=args.out)
+    return 0
+
+
+def _grade(args) -> int:
+    from pathrl.grading.grader import grade_command
+
+    return grade_command(args.submission, results=args.results, gradebook=args.gradebook)
+
+
+def _assign(args) -> int:
+    from pathrl.grading.assign import assign
+
+    assign(args.source, args.target)
+    return 0
+
+
+def _autograder(args) -> int:
+    from pathrl.grading.gradescope import build_autograder
+
+    print(build_autograder(args.out))
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="pathrl", description=__doc__)
+    sub = p.add_subparsers(dest="command", required=True)
+
+    r = sub.add_parser("reproduce", help="rerun a paper's experiments (resumable)")
+    r.add_argument("experiment", choices=["exploration", "path-following"])
+    r.add_argument("--seeds", type=int, default=None, help="independent runs per method (default: the paper's)")
+    r.add_argument("--steps", type=int, default=None, help="env steps per run (default: the paper's)")
+    r.add_argument("--jobs", type=int, default=1, help="parallel processes")
+    r.add_argument("--quick", action="store_true", help="tiny budgets, for a smoke run")
+    r.add_argument("--out", default=None, help="output folder (default results/<experiment>)")
+    r.set_defaults(func=_reproduce)
+
+    g = sub.add_parser("grade", help="grade a submission notebook, or every notebook in a folder")
+    g.add_argument("submission")
+    g.add_argument("--results", default=None, help="where to write Gradescope's results.json")
+    g.add_argument("--gradebook", default=None, help="CSV gradebook path, when grading a folder")
+    g.set_defaults(func=_grade)
+
+    a = sub.add_parser("assign", help="generate student notebooks from solution notebooks")
+    a.add_argument("source")
+    a.add_argument("target")
+    a.set_defaults(func=_assign)
+
+    ag = sub.add_parser("autograder", help="Gradescope autograder")
+    ag_sub = ag.add_subparsers(dest="action", required=True)
+    b = ag_sub.add_parser("build", help="write the autograder zip")
+    b.add_argument("--out", default="autograder.zip")
+    b.set_defaults(func=_autograder)
+    return p
+
+
+def main(argv=None) -> int:
+    args = build_parser().parse_args(argv)
+    return int(args.func(args) or 0)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

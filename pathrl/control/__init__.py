@@ -1,0 +1,1 @@
+"""Classical control: LQR from python-control, PID, and a pure-pursuit tracker."""

@@ -1,0 +1,137 @@
+"""Run experiment jobs in parallel processes, resumably.
+
+Every (method, setting, seed) run is one :class:`Job`. :func:`run_jobs` runs the jobs that have
+no result yet through joblib (``n_jobs`` processes; point joblib at a Dask or Ray cluster with
+``joblib.parallel_config(backend=...)``), shows a progress bar, and writes each job's result
+atomically as soon as it finishes, so an interrupted reproduction loses nothing and a rerun
+skips every finished job.
+
+A job's function is named by ``"module:function"``, is called as ``fn(**kwargs)``, and returns a
+dict. Values that are NumPy arrays go to ``<name>.npz``, the rest to ``<name>.json``; the json is
+written last, so its presence marks the job finished.
+"""
+
+from __future__ import annotations
+
+import importlib
+import json
+import os
+import tempfile
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from pathrl._checks import check_int
+
+
+@dataclass(frozen=True)
+class Job:
+    """One run: ``name`` (a file stem, unique in the output folder), ``fn`` as
+    ``"module:function"``, and its keyword arguments (JSON-serialisable)."""
+
+    name: str
+    fn: str
+    kwargs: dict = field(default_factory=dict)
+
+    def __post_init__(self):
+        if not self.name or any(c in self.name for c in "/\\") or self.name.startswith("."):
+            raise ValueError(f"Job name must be a plain file stem, got {self.name!r}")
+        if ":" not in self.fn:
+            raise ValueError(f"Job fn must be 'module:function', got {self.fn!r}")
+
+
+def _atomic_write(path: Path, write) -> None:
+    """Write through a temporary file in the same folder, then rename over ``path``."""
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            write(fh)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def _to_jsonable(value):
+    if isinstance(value, dict):
+        return {str(k): _to_jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_to_jsonable(v) for v in value]
+    if isinstance(value, np.generic):
+        return value.item()
+    return value
+
+
+def save_result(out_dir: Path, name: str, result: dict) -> None:
+    """Write a job's result: arrays to ``name.npz`` first, then the rest to ``name.json``."""
+    out_dir = Path(out_dir)
+    arrays = {k: v for k, v in result.items() if isinstance(v, np.ndarray)}
+    rest = {k: v for k, v in result.items() if not isinstance(v, np.ndarray)}
+    if arrays:
+        _atomic_write(out_dir / f"{name}.npz", lambda fh: np.savez_compressed(fh, **arrays))
+    rest["arrays"] = sorted(arrays)
+    text = json.dumps(_to_jsonable(rest), indent=1, sort_keys=True).encode()
+    _atomic_write(out_dir / f"{name}.json", lambda fh: fh.write(text))
+
+
+def load_result(out_dir: Path, name: str) -> dict | None:
+    """A finished job's result (json values and npz arrays), or None if it is not finished."""
+    out_dir = Path(out_dir)
+    try:
+        result = json.loads((out_dir / f"{name}.json").read_text())
+        if result.get("arrays"):
+            with np.load(out_dir / f"{name}.npz") as data:
+                result.update({k: data[k] for k in result["arrays"]})
+    except (OSError, ValueError, KeyError):
+        return None
+    return result
+
+
+def _run_one(job: Job, out_dir: str) -> str:
+    """Worker: run one job on one thread and save its result atomically."""
+    from pathrl.config import single_thread
+
+    single_thread()
+    module, fn_name = job.fn.split(":")
+    fn = getattr(importlib.import_module(module), fn_name)
+    t0 = time.perf_counter()
+    result = dict(fn(**job.kwargs))
+    result.setdefault("job", {"name": job.name, "fn": job.fn, "kwargs": job.kwargs})
+    result.setdefault("wall_seconds", time.perf_counter() - t0)
+    save_result(Path(out_dir), job.name, result)
+    return job.name
+
+
+def run_jobs(jobs: list[Job], out_dir, n_jobs: int = 1, progress: bool = True, desc: str = "jobs") -> dict:
+    """Run the unfinished ``jobs`` with ``n_jobs`` processes; return ``{name: result}`` for all.
+
+    Finished jobs (a readable result in ``out_dir``) are skipped. ``n_jobs=1`` runs in this
+    process, which is what tests and notebooks in quick mode use.
+    """
+    n_jobs = check_int("n_jobs", n_jobs, low=1, high=256)
+    names = [j.name for j in jobs]
+    if len(set(names)) != len(names):
+        raise ValueError("jobs must have unique names")
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    todo = [j for j in jobs if load_result(out, j.name) is None]
+    from tqdm.auto import tqdm
+
+    bar = tqdm(total=len(jobs), initial=len(jobs) - len(todo), desc=desc, disable=not progress)
+    if n_jobs == 1 or len(todo) <= 1:
+        for job in todo:
+            _run_one(job, str(out))
+            bar.update(1)
+    else:
+        from joblib import Parallel, delayed
+
+        parallel = Parallel(n_jobs=n_jobs, return_as="generator_unordered")
+        for _ in parallel(delayed(_run_one)(job, str(out)) for job in todo):
+            bar.update(1)
+    bar.close()
+    return {name: load_result(out, name) for name in names}

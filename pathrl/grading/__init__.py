@@ -1,0 +1,1 @@
+"""Grading: exercise generation from solutions, per-question checks, the autograder."""

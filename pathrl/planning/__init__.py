@@ -1,0 +1,1 @@
+"""Kinodynamic planning for the PPS paper: QP steering and LQR-RRT exploration."""
