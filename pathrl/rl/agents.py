@@ -1,0 +1,207 @@
+"""SB3 agents (PPO, DDPG, SAC) with the settings of the two papers, on one torch thread.
+
+``make_agent(algo, env, preset="sb2", seed=0, **overrides)`` builds an SB3 model on the CPU.
+The presets (see :data:`PRESETS`):
+
+``"sb2"``
+    The Stable Baselines (v2) defaults, which the PPS paper used ("using the implementation in
+    [2]", Section 3 of Hollenstein et al.). Each value cites its line in Stable Baselines 2.10:
+    ``stable_baselines/ppo2/ppo2.py`` (``PPO2.__init__``), ``stable_baselines/sac/sac.py``
+    (``SAC.__init__``), ``stable_baselines/ddpg/ddpg.py`` (``DDPG.__init__``) and the policies in
+    ``stable_baselines/common/policies.py``, ``sac/policies.py``, ``ddpg/policies.py``
+    (``FeedForwardPolicy``: ``layers=[64, 64]`` when none are given).
+``"sb3"``
+    SB3's own defaults (``[64, 64]`` tanh for PPO, ``[256, 256]`` ReLU for SAC, ``[400, 300]``
+    ReLU for DDPG), for the speed benchmark and for comparison.
+``"path_following"``
+    Section IV.A of the path-following paper: "an MLP network with 2 hidden layers of 64 units
+    each, with ReLU activations in between and tanh activation in the output". SAC's and DDPG's
+    SB3 actors end in tanh already (SAC: a tanh-squashed Gaussian; DDPG: ``nn.Tanh`` after the
+    last layer). SB3's PPO has a Gaussian head whose samples SB3 clips to the ``Box(-1, 1)``
+    action space; that clip is how the bounded output is realised for PPO (SB3 allows
+    ``squash_output=True`` only together with gSDE, which would change the exploration too).
+    The other hyperparameters stay at SB3's defaults.
+
+Where SB3 cannot express SB2 exactly, the difference is written beside the value:
+- SB2's SAC learned a state-value network V beside the two Q networks (SAC v1); SB3 uses target
+  Q networks instead (SAC v2). Same sizes, same learning rate.
+- SB2 stored a time-limit end as ``done=True`` (a terminal state); SB3 stores it as a truncation
+  and bootstraps through it (``infos["TimeLimit.truncated"]``), which is the correct target for
+  this never-terminating env. We keep SB3's handling.
+- SB2's DDPG critic fed the action in after its first hidden layer; SB3's at the input.
+- SB2's DDPG had separate actor and critic learning rates (1e-4, 1e-3); SB3 has one, so
+  :class:`SB2DDPG` sets each optimiser's rate itself.
+
+DDPG exploration noise: SB2's default was ``action_noise=None, param_noise=None``, i.e. no
+exploration at all beyond the changing deterministic policy. DESIGN.md asks for noise, and
+without it DDPG cannot be compared on exploration fairly, so every preset gives DDPG Gaussian
+action noise with standard deviation :data:`DDPG_NOISE_SIGMA` = 0.1 of the action range
+(SB3's RL-Zoo and Spinning Up's ``act_noise=0.1`` use the same value). Pass
+``action_noise=None`` to get SB2's noiseless behaviour.
+"""
+
+from __future__ import annotations
+
+import copy
+
+import numpy as np
+import torch.nn as nn
+from stable_baselines3 import DDPG, PPO, SAC
+from stable_baselines3.common.noise import NormalActionNoise
+
+from pathrl._checks import check_int, check_real
+from pathrl.config import single_thread
+
+ALGOS = {"ppo": PPO, "ddpg": DDPG, "sac": SAC}
+
+#: Standard deviation of DDPG's Gaussian action noise, in the policy's [-1, 1] scale.
+DDPG_NOISE_SIGMA = 0.1
+
+
+class SB2DDPG(DDPG):
+    """SB3's DDPG with separate actor and critic learning rates, as SB2's DDPG had.
+
+    ``actor_lr`` and ``critic_lr`` are constants; SB3's single ``learning_rate`` is set to the
+    critic's so its logger shows that one.
+    """
+
+    def __init__(self, *args, actor_lr: float = 1e-4, critic_lr: float = 1e-3, **kwargs):
+        self.actor_lr = check_real("actor_lr", actor_lr, low=0.0, low_open=True)
+        self.critic_lr = check_real("critic_lr", critic_lr, low=0.0, low_open=True)
+        kwargs["learning_rate"] = self.critic_lr
+        super().__init__(*args, **kwargs)
+
+    def _update_learning_rate(self, optimizers) -> None:
+        self.logger.record("train/learning_rate", self.critic_lr)
+        for param_group in self.actor.optimizer.param_groups:
+            param_group["lr"] = self.actor_lr
+        for param_group in self.critic.optimizer.param_groups:
+            param_group["lr"] = self.critic_lr
+
+
+#: ``PRESETS[preset][algo]`` are the keyword arguments of the SB3 constructor. The pseudo-keys
+#: ``noise_sigma`` (DDPG's Gaussian action noise) and ``cls`` (a subclass to use) are consumed by
+#: :func:`make_agent`.
+PRESETS: dict[str, dict[str, dict]] = {
+    "sb2": {
+        "ppo": dict(
+            gamma=0.99,  # ppo2.py: gamma=0.99
+            n_steps=128,  # ppo2.py: n_steps=128 (one env, so 128 steps per update)
+            batch_size=32,  # ppo2.py: nminibatches=4 -> 128 / 4 = 32 samples per minibatch
+            n_epochs=4,  # ppo2.py: noptepochs=4
+            learning_rate=2.5e-4,  # ppo2.py: learning_rate=2.5e-4
+            ent_coef=0.01,  # ppo2.py: ent_coef=0.01 (SB3 default 0.0)
+            vf_coef=0.5,  # ppo2.py: vf_coef=0.5
+            max_grad_norm=0.5,  # ppo2.py: max_grad_norm=0.5
+            gae_lambda=0.95,  # ppo2.py: lam=0.95
+            clip_range=0.2,  # ppo2.py: cliprange=0.2
+            # ppo2.py: cliprange_vf=None, documented as "then `cliprange` (that is used for the
+            # policy) will be used": SB2 clipped the value function with 0.2 too.
+            clip_range_vf=0.2,
+            normalize_advantage=True,  # ppo2.py normalises advantages per minibatch
+            # common/policies.py MlpPolicy -> FeedForwardPolicy: layers=[64, 64],
+            # net_arch=[dict(vf=layers, pi=layers)], act_fun=tf.tanh, orthogonal init,
+            # state-independent log-std initialised at 0 (DiagGaussian).
+            policy_kwargs=dict(
+                net_arch=dict(pi=[64, 64], vf=[64, 64]), activation_fn=nn.Tanh, ortho_init=True, log_std_init=0.0
+            ),
+        ),
+        "sac": dict(
+            gamma=0.99,  # sac.py: gamma=0.99
+            learning_rate=3e-4,  # sac.py: learning_rate=3e-4 (policy, Q, V and entropy alike)
+            buffer_size=50_000,  # sac.py: buffer_size=50000
+            learning_starts=100,  # sac.py: learning_starts=100 (uniform random actions before)
+            train_freq=1,  # sac.py: train_freq=1
+            gradient_steps=1,  # sac.py: gradient_steps=1
+            batch_size=64,  # sac.py: batch_size=64
+            tau=0.005,  # sac.py: tau=0.005
+            ent_coef="auto",  # sac.py: ent_coef='auto' (initial value 1.0, as SB3's "auto")
+            target_entropy="auto",  # sac.py: target_entropy='auto' (= -dim(A))
+            target_update_interval=1,  # sac.py: target_update_interval=1
+            # sac/policies.py FeedForwardPolicy: layers=[64, 64], act_fun=tf.nn.relu, shared by
+            # the actor and the critics.
+            policy_kwargs=dict(net_arch=[64, 64], activation_fn=nn.ReLU),
+        ),
+        "ddpg": dict(
+            cls=SB2DDPG,
+            gamma=0.99,  # ddpg.py: gamma=0.99
+            actor_lr=1e-4,  # ddpg.py: actor_lr=1e-4
+            critic_lr=1e-3,  # ddpg.py: critic_lr=1e-3
+            buffer_size=50_000,  # ddpg.py: memory_limit=50000
+            batch_size=128,  # ddpg.py: batch_size=128
+            tau=0.001,  # ddpg.py: tau=0.001
+            # ddpg.py: nb_rollout_steps=100 env steps, then nb_train_steps=50 gradient steps.
+            train_freq=(100, "step"),
+            gradient_steps=50,
+            # SB2's DDPG acted with its policy from the first step (no random warm-up) and
+            # trained once the memory could sample; SB3 samples with replacement, so 0 is closest.
+            learning_starts=0,
+            # ddpg/policies.py FeedForwardPolicy: layers=[64, 64], act_fun=tf.nn.relu, tanh output.
+            policy_kwargs=dict(net_arch=[64, 64], activation_fn=nn.ReLU),
+            # ddpg.py: action_noise=None, param_noise=None. We add Gaussian noise (module docstring).
+            noise_sigma=DDPG_NOISE_SIGMA,
+        ),
+    },
+    "sb3": {
+        "ppo": dict(),
+        "sac": dict(),
+        "ddpg": dict(noise_sigma=DDPG_NOISE_SIGMA),
+    },
+    "path_following": {
+        "ppo": dict(policy_kwargs=dict(net_arch=dict(pi=[64, 64], vf=[64, 64]), activation_fn=nn.ReLU)),
+        "sac": dict(policy_kwargs=dict(net_arch=[64, 64], activation_fn=nn.ReLU)),
+        "ddpg": dict(policy_kwargs=dict(net_arch=[64, 64], activation_fn=nn.ReLU), noise_sigma=DDPG_NOISE_SIGMA),
+    },
+}
+
+
+def preset_kwargs(algo: str, preset: str = "sb2") -> dict:
+    """A deep copy of ``PRESETS[preset][algo]``, with clear errors for unknown names."""
+    if algo not in ALGOS:
+        raise ValueError(f"algo must be one of {sorted(ALGOS)}, got {algo!r}")
+    if preset not in PRESETS:
+        raise ValueError(f"preset must be one of {sorted(PRESETS)}, got {preset!r}")
+    return copy.deepcopy(PRESETS[preset][algo])
+
+
+def gaussian_noise(sigma: float, action_dim: int) -> NormalActionNoise:
+    """Zero-mean Gaussian action noise of standard deviation ``sigma`` per action dimension."""
+    sigma = check_real("sigma", sigma, low=0.0, low_open=True)
+    action_dim = check_int("action_dim", action_dim, low=1)
+    return NormalActionNoise(mean=np.zeros(action_dim), sigma=sigma * np.ones(action_dim))
+
+
+def make_agent(algo: str, env, preset: str = "sb2", seed: int = 0, **overrides):
+    """An SB3 ``algo`` ("ppo", "ddpg" or "sac") on ``env`` with the ``preset``'s settings.
+
+    ``overrides`` replace single constructor arguments; ``policy_kwargs`` given here are merged
+    into the preset's. For DDPG, ``action_noise`` overrides the preset's Gaussian noise
+    (``None`` switches it off, as in SB2). The model runs on the CPU, with ``verbose=0``, on one
+    torch thread (:func:`pathrl.config.single_thread`).
+    """
+    single_thread()
+    kwargs = preset_kwargs(algo, preset)
+    seed = check_int("seed", seed, low=0)
+    cls = kwargs.pop("cls", ALGOS[algo])
+    sigma = kwargs.pop("noise_sigma", None)
+    if "policy_kwargs" in overrides:
+        merged = dict(kwargs.get("policy_kwargs", {}))
+        merged.update(overrides.pop("policy_kwargs") or {})
+        kwargs["policy_kwargs"] = merged
+    if algo == "ddpg" and "action_noise" not in overrides and sigma is not None:
+        action_dim = int(np.prod(_action_space(env).shape))
+        kwargs["action_noise"] = gaussian_noise(sigma, action_dim)
+    kwargs.update(overrides)
+    kwargs.setdefault("device", "cpu")
+    kwargs.setdefault("verbose", 0)
+    return cls("MlpPolicy", env, seed=seed, **kwargs)
+
+
+def _action_space(env):
+    if isinstance(env, str):
+        import gymnasium as gym
+
+        import pathrl  # noqa: F401  (registers the pathrl envs)
+
+        return gym.make(env).action_space
+    return env.action_space
