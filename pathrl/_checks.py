@@ -57,18 +57,22 @@ def check_interval(name: str, bounds, *, low=-math.inf, high=math.inf) -> tuple[
     return lo, hi
 
 
-def check_action(action, shape: tuple[int, ...]) -> np.ndarray:
-    """An action as a float64 array of ``shape`` with only finite entries.
+def check_action(action, shape: tuple[int, ...]) -> list[float]:
+    """An action of ``shape`` as a flat list of finite floats.
 
-    NaN or infinite actions raise ValueError rather than propagating NaNs into the state.
+    NaN or infinite actions raise ValueError rather than propagating NaNs into the state. A list
+    is returned because the envs step one state with ``math``, which is faster on floats.
     """
-    try:
-        a = np.asarray(action, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise ValueError(f"action must be a numeric array of shape {shape}, got {action!r}") from None
-    if a.size != int(np.prod(shape)):
-        raise ValueError(f"action must have shape {shape}, got shape {a.shape}")
-    a = a.reshape(shape)
-    if not np.all(np.isfinite(a)):
-        raise ValueError(f"action must be finite (no NaN or inf), got {a.tolist()}")
-    return a
+    if type(action) is np.ndarray and action.dtype.kind == "f" and action.size == math.prod(shape):
+        values = action.ravel().tolist()  # the common case, without a float64 copy
+    else:
+        try:
+            a = np.asarray(action, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise ValueError(f"action must be a numeric array of shape {shape}, got {action!r}") from None
+        if a.size != math.prod(shape):
+            raise ValueError(f"action must have shape {shape}, got shape {a.shape}")
+        values = a.ravel().tolist()
+    if not all(map(math.isfinite, values)):
+        raise ValueError(f"action must be finite (no NaN or inf), got {values}")
+    return values

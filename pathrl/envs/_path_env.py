@@ -1,18 +1,29 @@
 """What the two path-following envs share: path sampling, progress, Eq. 9, Eq. 11, rendering.
 
 :class:`PathFollowingEnv` is a base class. A subclass sets its action space and says how an
-action becomes the unicycle's velocities ``(u, omega)``; everything else is common.
+action becomes the unicycle's velocities ``(u, omega)``; everything else is common. The step
+works on floats (see :mod:`pathrl._backend`); the vectorised forms serve plots and exercises.
 """
 
 from __future__ import annotations
 
+import math
+
 import gymnasium as gym
 import numpy as np
 
+from pathrl._backend import ARRAY, SCALAR
 from pathrl._checks import check_int, check_interval, check_positive
 from pathrl.envs._canvas import Canvas
 from pathrl.envs.paths import Path, PathTracker, make_sampler
-from pathrl.envs.rewards import ALPHA, heading_to, path_following_reward
+from pathrl.envs.rewards import ALPHA, path_following_reward_scalar
+
+
+def _unicycle(x, y, th, u, omega, dt, m):
+    x = x + u * m.cos(th) * dt
+    y = y + u * m.sin(th) * dt
+    th = (th + omega * dt + math.pi) % (2.0 * math.pi) - math.pi
+    return x, y, th
 
 
 def unicycle_step(pose, u, omega, dt: float) -> np.ndarray:
@@ -22,24 +33,21 @@ def unicycle_step(pose, u, omega, dt: float) -> np.ndarray:
     Vectorised over leading axes.
     """
     P = np.asarray(pose, dtype=np.float64)
-    x, y, th = P[..., 0], P[..., 1], P[..., 2]
-    x = x + np.asarray(u) * np.cos(th) * dt
-    y = y + np.asarray(u) * np.sin(th) * dt
-    th = np.mod(th + np.asarray(omega) * dt + np.pi, 2 * np.pi) - np.pi
-    return np.stack(np.broadcast_arrays(x, y, th), axis=-1)
+    out = _unicycle(P[..., 0], P[..., 1], P[..., 2], np.asarray(u), np.asarray(omega), dt, ARRAY)
+    return np.stack(np.broadcast_arrays(*out), axis=-1)
 
 
 def to_robot_frame(pose, points) -> np.ndarray:
-    """Eq. 11: points ``(n, 2)`` in the robot's frame, ``M(-theta) (p - p_robot)``."""
+    """Eq. 11: points ``(..., 2)`` in the robot's frame, ``M(-theta) (p - p_robot)``."""
     pose = np.asarray(pose, dtype=np.float64)
     d = np.asarray(points, dtype=np.float64) - pose[:2]
     c, s = np.cos(pose[2]), np.sin(pose[2])
     return np.stack([c * d[..., 0] + s * d[..., 1], -s * d[..., 0] + c * d[..., 1]], axis=-1)
 
 
-def to_range(a, low: float, high: float):
+def to_range(a: float, low: float, high: float) -> float:
     """Map a policy action in [-1, 1] (clipped) linearly onto [low, high]."""
-    a = np.clip(a, -1.0, 1.0)
+    a = -1.0 if a < -1.0 else (1.0 if a > 1.0 else a)
     return low + 0.5 * (a + 1.0) * (high - low)
 
 
@@ -75,13 +83,25 @@ class PathFollowingEnv(gym.Env):
         self.render_mode = render_mode
         self.set_path_sampler(path)
         span = self.field[1] - self.field[0]
-        obs_high = np.full(2 * self.n_targets + self.n_extra_obs, 2.0 * span, dtype=np.float32)
+        self._obs_bound = 2.0 * span
+        obs_high = np.full(2 * self.n_targets + self.n_extra_obs, self._obs_bound, dtype=np.float32)
         self.observation_space = gym.spaces.Box(-obs_high, obs_high, dtype=np.float32)
-        self.pose = np.zeros(3)
+        self._pose = (0.0, 0.0, 0.0)
         self.path: Path | None = None
         self.tracker: PathTracker | None = None
         self._t = 0
-        self.trajectory: list[np.ndarray] = []
+        self.trajectory: list[tuple[float, float, float]] = []
+
+    # ------------------------------------------------------------ state
+    @property
+    def pose(self) -> np.ndarray:
+        """The robot's pose ``(x, y, theta)``, float64."""
+        return np.array(self._pose)
+
+    @pose.setter
+    def pose(self, value) -> None:
+        x, y, th = np.asarray(value, dtype=np.float64).reshape(3)
+        self._pose = (float(x), float(y), float(th))
 
     # ------------------------------------------------------------ path sampling
     def set_path_sampler(self, path) -> None:
@@ -94,27 +114,43 @@ class PathFollowingEnv(gym.Env):
         """``(u, omega, info)`` for a policy action; the subclass defines the action's meaning."""
         raise NotImplementedError
 
-    def extra_obs(self) -> np.ndarray:
-        return np.zeros(0)
+    def extra_obs(self) -> list[float]:
+        return []
 
     def on_reset(self) -> None:
         """Reset subclass state after pose, path and tracker are set."""
 
-    def tracked_point(self) -> np.ndarray:
+    def tracked_point(self) -> tuple[float, float]:
         """The point whose progress along the path is tracked: the robot's position."""
-        return self.pose[:2]
+        return self._pose[0], self._pose[1]
 
-    # ------------------------------------------------------------ gymnasium API
-    def _observation(self) -> np.ndarray:
-        rel = to_robot_frame(self.pose, self.tracker.targets(self.n_targets)).ravel()
-        obs = np.concatenate([rel, self.extra_obs()])
-        high = self.observation_space.high
-        return np.clip(obs, -high, high).astype(np.float32)
+    # ------------------------------------------------------------ observation and reward
+    def _relative(self, points) -> list[tuple[float, float]]:
+        """Eq. 11 for float pairs: ``M(-theta) (p - p_robot)``."""
+        x, y, th = self._pose
+        c, s = math.cos(th), math.sin(th)
+        return [(c * (px - x) + s * (py - y), -s * (px - x) + c * (py - y)) for px, py in points]
+
+    def _observation(self, rel=None) -> np.ndarray:
+        if rel is None:
+            rel = self._relative(self.tracker.target_points(self.n_targets))
+        b = self._obs_bound
+        flat = [v for pair in rel for v in pair]
+        flat += self.extra_obs()
+        return np.array([-b if v < -b else (b if v > b else v) for v in flat], dtype=np.float32)
 
     def target_in_robot_frame(self) -> np.ndarray:
         """The first target point in the robot's frame (Eq. 11)."""
-        return to_robot_frame(self.pose, self.tracker.targets(1)[0])
+        return np.array(self._relative(self.tracker.target_points(1))[0])
 
+    def reward(self, target_rel, omega: float) -> float:
+        """Eq. 9: heading and distance to the first target (in the robot's frame), and ``omega``."""
+        rx, ry = target_rel
+        return path_following_reward_scalar(
+            SCALAR.atan2(ry, rx), math.hypot(rx, ry), omega, self.alpha, rotation=self.rotation_penalty
+        )
+
+    # ------------------------------------------------------------ gymnasium API
     def reset(self, *, seed=None, options=None):
         super().reset(seed=seed)
         options = options or {}
@@ -122,15 +158,15 @@ class PathFollowingEnv(gym.Env):
         if not isinstance(self.path, Path):
             raise ValueError(f"the path sampler must return a Path, got {type(self.path).__name__}")
         if "pose" in options:
-            self.pose = np.asarray(options["pose"], dtype=np.float64).reshape(3)
+            self.pose = options["pose"]
         else:
             lo, hi = self.field[0] + 0.5, self.field[1] - 0.5
             xy = self.np_random.uniform(lo, hi, size=2)
-            self.pose = np.array([xy[0], xy[1], self.np_random.uniform(-np.pi, np.pi)])
+            self.pose = (xy[0], xy[1], self.np_random.uniform(-np.pi, np.pi))
         self.tracker = PathTracker(self.path, self.lookahead, self.goal_tolerance)
         self.tracker.update(self.tracked_point())
         self._t = 0
-        self.trajectory = [self.pose.copy()]
+        self.trajectory = [self._pose]
         self.on_reset()
         return self._observation(), {"completion": 0.0}
 
@@ -138,28 +174,26 @@ class PathFollowingEnv(gym.Env):
         if self.tracker is None:
             raise RuntimeError("call reset() before step()")
         u, omega, info = self.velocities(action)
-        self.pose = unicycle_step(self.pose, u, omega, self.dt)
+        self._pose = _unicycle(*self._pose, u, omega, self.dt, SCALAR)
         self._t += 1
-        self.trajectory.append(self.pose.copy())
+        self.trajectory.append(self._pose)
         self.tracker.update(self.tracked_point())
-        rel = self.target_in_robot_frame()
-        reward = float(
-            path_following_reward(
-                heading_to(rel), np.hypot(*rel), omega, self.alpha, rotation=self.rotation_penalty
-            )
-        )
-        out = bool(np.any(self.pose[:2] < self.field[0]) or np.any(self.pose[:2] > self.field[1]))
+        rel = self._relative(self.tracker.target_points(self.n_targets))
+        reward = self.reward(rel[0], omega)
+        x, y, _ = self._pose
+        lo, hi = self.field
+        out = not (lo <= x <= hi and lo <= y <= hi)
         terminated = self.tracker.finished or out
         truncated = (not terminated) and self._t >= self.max_episode_steps
         info.update(
-            u=float(u),
-            omega=float(omega),
+            u=u,
+            omega=omega,
             completion=self.tracker.completion,
             finished=self.tracker.finished,
             left_field=out,
-            cross_track_error=self.path.distance(self.pose[:2]),
+            cross_track_error=self.tracker.error,
         )
-        return self._observation(), reward, bool(terminated), bool(truncated), info
+        return self._observation(rel), reward, terminated, truncated, info
 
     def render(self):
         if self.render_mode != "rgb_array" or self.path is None:
@@ -168,8 +202,7 @@ class PathFollowingEnv(gym.Env):
         cv.polyline(self.path.points, (120, 120, 120), 2)
         cv.polyline(np.asarray(self.trajectory)[:, :2], (90, 140, 230), 1)
         cv.disc(self.tracker.targets(1)[0], 4, (220, 50, 50))
-        cv.disc(self.pose[:2], 6, (30, 60, 200))
-        nose = self.pose[:2] + 0.35 * np.array([np.cos(self.pose[2]), np.sin(self.pose[2])])
-        cv.polyline([self.pose[:2], nose], (0, 0, 0), 2)
+        x, y, th = self._pose
+        cv.disc((x, y), 6, (30, 60, 200))
+        cv.polyline([(x, y), (x + 0.35 * math.cos(th), y + 0.35 * math.sin(th))], (0, 0, 0), 2)
         return cv.img.copy()
-

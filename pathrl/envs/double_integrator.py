@@ -16,7 +16,8 @@ and ``B = [0, 1]^T``, discretised with a zero-order hold of step ``dt``::
 
 ``u`` is clipped to [-u_max, u_max], then ``x`` to [-x_max, x_max] and ``xdot`` to
 [-v_max, v_max]. At a position wall, the velocity into the wall becomes 0. The env and the
-LQR-RRT planner share :func:`dynamics`, one vectorised function.
+LQR-RRT planner share this step: :func:`dynamics` evaluates it on arrays,
+:func:`dynamics_scalar` (the env's fast path) on one state, from the same formula.
 
 ### Action space
 ``Box(-1, 1, (1,), float32)``, mapped linearly to the force ``u`` in [-u_max, u_max].
@@ -46,9 +47,10 @@ from dataclasses import dataclass
 import gymnasium as gym
 import numpy as np
 
+from pathrl._backend import ARRAY, SCALAR
 from pathrl._checks import check_action, check_int, check_positive
 from pathrl.envs._canvas import Canvas
-from pathrl.envs.rewards import G1, G2, two_goal_reward
+from pathrl.envs.rewards import G1, G2, two_goal_reward, two_goal_reward_scalar
 
 
 @dataclass(frozen=True)
@@ -75,27 +77,34 @@ class Limits:
 DEFAULT_LIMITS = Limits()
 
 
+def _zoh_step(x, v, u, dt, lim: Limits, m):
+    """The zero-order-hold step of Table 1, written once for both backends of :mod:`pathrl._backend`."""
+    u = m.clip(u, -lim.u_max, lim.u_max)
+    x_next = x + v * dt + 0.5 * u * dt * dt
+    v_next = m.clip(v + u * dt, -lim.v_max, lim.v_max)
+    into_wall = ((x_next >= lim.x_max) & (v_next > 0.0)) | ((x_next <= -lim.x_max) & (v_next < 0.0))
+    return m.clip(x_next, -lim.x_max, lim.x_max), m.where(into_wall, 0.0, v_next)
+
+
 def dynamics(state, u, dt: float = 0.1, limits: Limits = DEFAULT_LIMITS) -> np.ndarray:
     """One zero-order-hold step of the double integrator (Table 1 of the PPS paper).
 
     ``state`` has shape ``(..., 2)`` and ``u`` shape ``(...)`` or ``(..., 1)`` (physical force,
     clipped to the limits). Returns the next states, shape ``(..., 2)``, float64. Vectorised:
-    the env steps one state, the planner steps many.
+    the planner and the dynamic programme step many states at once.
     """
     X = np.asarray(state, dtype=np.float64)
     u = np.asarray(u, dtype=np.float64)
     if u.ndim == X.ndim and u.shape[-1:] == (1,):
         u = u[..., 0]
-    u = np.clip(u, -limits.u_max, limits.u_max)
-    x, v = X[..., 0], X[..., 1]
-    x_next = x + v * dt + 0.5 * u * dt * dt
-    v_next = np.clip(v + u * dt, -limits.v_max, limits.v_max)
-    hit_high = x_next >= limits.x_max
-    hit_low = x_next <= -limits.x_max
-    x_next = np.clip(x_next, -limits.x_max, limits.x_max)
-    v_next = np.where(hit_high, np.minimum(v_next, 0.0), v_next)
-    v_next = np.where(hit_low, np.maximum(v_next, 0.0), v_next)
+    x_next, v_next = _zoh_step(X[..., 0], X[..., 1], u, dt, limits, ARRAY)
     return np.stack(np.broadcast_arrays(x_next, v_next), axis=-1)
+
+
+def dynamics_scalar(x: float, v: float, u: float, dt: float = 0.1, limits: Limits = DEFAULT_LIMITS):
+    """:func:`dynamics` of one state, ``(x, v) -> (x', v')`` as floats: the env's fast path,
+    the same formula evaluated with ``math`` instead of NumPy."""
+    return _zoh_step(x, v, u, dt, limits, SCALAR)
 
 
 class DoubleIntegratorEnv(gym.Env):
@@ -123,13 +132,23 @@ class DoubleIntegratorEnv(gym.Env):
         high = self.limits.state_high.astype(np.float32)
         self.observation_space = gym.spaces.Box(-high, high, dtype=np.float32)
         self.action_space = gym.spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float32)
-        self.state = np.zeros(2)
+        self._xv = (0.0, 0.0)
         self._t = 0
+
+    @property
+    def state(self) -> np.ndarray:
+        """The state ``[x, xdot]`` (float64); settable, e.g. to start from a given state."""
+        return np.array(self._xv)
+
+    @state.setter
+    def state(self, value) -> None:
+        x, v = np.asarray(value, dtype=np.float64).reshape(2)
+        self._xv = (float(x), float(v))
 
     def force(self, action) -> float:
         """The physical force for a policy action in [-1, 1]."""
-        a = check_action(action, (1,))
-        return float(np.clip(a[0], -1.0, 1.0) * self.limits.u_max)
+        a = check_action(action, (1,))[0]
+        return (-1.0 if a < -1.0 else (1.0 if a > 1.0 else a)) * self.limits.u_max
 
     def reward(self, state) -> np.ndarray:
         """The reward of Table 1 at ``state`` (vectorised)."""
@@ -146,11 +165,12 @@ class DoubleIntegratorEnv(gym.Env):
 
     def step(self, action):
         u = self.force(action)
-        self.state = dynamics(self.state, u, self.dt, self.limits)
+        x, v = dynamics_scalar(*self._xv, u, self.dt, self.limits)
+        self._xv = (x, v)
         self._t += 1
-        reward = float(self.reward(self.state))
+        reward = two_goal_reward_scalar(x, v, G1, G2)
         truncated = self._t >= self.max_episode_steps
-        return self.state.astype(np.float32), reward, False, bool(truncated), {"u": u}
+        return np.array([x, v], dtype=np.float32), reward, False, truncated, {"u": u}
 
     def render(self):
         if self.render_mode != "rgb_array":

@@ -9,6 +9,8 @@ to follow" of Section II.B). Samplers give the paper's three kinds of path: a fi
 
 from __future__ import annotations
 
+import math
+from bisect import bisect_right
 from collections.abc import Callable
 
 import numpy as np
@@ -21,6 +23,8 @@ class Path:
 
     ``path(k)`` is Eq. 10's ``p(k)`` for ``k`` in [0, 1]; ``path.at(s)`` takes the arc length
     ``s`` in [0, length]. Both are vectorised and clip to the ends. Repeated points are dropped.
+    The per-step queries of the envs (:meth:`point_at`, :meth:`project`, :meth:`frame_at`) work
+    on floats and visit only the segments in their window, so a step costs microseconds.
     """
 
     def __init__(self, points):
@@ -30,19 +34,27 @@ class Path:
             raise ValueError("points must be an array of shape (N, 2) with N >= 2") from None
         if pts.ndim != 2 or pts.shape[1] != 2 or pts.shape[0] < 2:
             raise ValueError(f"points must have shape (N, 2) with N >= 2, got shape {pts.shape}")
-        if not np.all(np.isfinite(pts)):
+        if not np.isfinite(pts).all():
             raise ValueError("points must be finite (no NaN or inf)")
-        keep = np.concatenate([[True], np.linalg.norm(np.diff(pts, axis=0), axis=1) > 1e-12])
-        pts = pts[keep]
-        if pts.shape[0] < 2:
-            raise ValueError("points must contain at least two distinct points (the path is empty)")
+        seg = pts[1:] - pts[:-1]
+        seg_len = np.hypot(seg[:, 0], seg[:, 1])
+        if (seg_len <= 1e-12).any():  # drop repeated points
+            pts = pts[np.concatenate([[True], seg_len > 1e-12])]
+            if pts.shape[0] < 2:
+                raise ValueError("points must contain at least two distinct points (the path is empty)")
+            seg = pts[1:] - pts[:-1]
+            seg_len = np.hypot(seg[:, 0], seg[:, 1])
         self.points = pts
-        seg = np.diff(pts, axis=0)
-        self._seg = seg
-        self._seg_len = np.linalg.norm(seg, axis=1)
-        self._tangents = seg / self._seg_len[:, None]
-        self._s = np.concatenate([[0.0], np.cumsum(self._seg_len)])
+        self._seg_len = seg_len
+        self._tangents = seg / seg_len[:, None]
+        self._s = np.zeros(len(pts))
+        np.cumsum(seg_len, out=self._s[1:])
         self.length = float(self._s[-1])
+        # plain-float copies for the per-step queries
+        self._sl = self._s.tolist()
+        self._pl = [tuple(p) for p in pts.tolist()]
+        self._tl = [tuple(t) for t in self._tangents.tolist()]
+        self._last = len(self._tl) - 1
 
     def __repr__(self) -> str:
         return f"Path({len(self.points)} points, length={self.length:.3f})"
@@ -55,8 +67,9 @@ class Path:
     def end(self) -> np.ndarray:
         return self.points[-1]
 
+    # ------------------------------------------------------------ vectorised
     def _segment(self, s) -> np.ndarray:
-        return np.clip(np.searchsorted(self._s, s, side="right") - 1, 0, len(self._seg) - 1)
+        return np.clip(np.searchsorted(self._s, s, side="right") - 1, 0, len(self._tangents) - 1)
 
     def at(self, s) -> np.ndarray:
         """Points at arc lengths ``s`` (clipped to [0, length]); shape ``s.shape + (2,)``."""
@@ -77,28 +90,54 @@ class Path:
         t = self.tangent(s)
         return np.stack([-t[..., 1], t[..., 0]], axis=-1)
 
+    def distance(self, points) -> np.ndarray:
+        """Distance from each point (shape ``(..., 2)``) to the whole path: the cross-track error
+        of the metrics. Vectorised over points and segments."""
+        p = np.asarray(points, dtype=np.float64)[..., None, :]  # (..., 1, 2)
+        rel = p - self.points[:-1]
+        t = np.clip(np.einsum("...ij,ij->...i", rel, self._tangents), 0.0, self._seg_len)
+        nearest = self.points[:-1] + t[..., None] * self._tangents
+        return np.linalg.norm(nearest - p, axis=-1).min(axis=-1)
+
+    # ------------------------------------------------------------ per step, on floats
+    def _index(self, s: float) -> int:
+        i = bisect_right(self._sl, s) - 1
+        return 0 if i < 0 else (self._last if i > self._last else i)
+
+    def point_at(self, s: float) -> tuple[float, float]:
+        """The point at arc length ``s`` (clipped), as floats."""
+        s = 0.0 if s < 0.0 else (self.length if s > self.length else s)
+        i = self._index(s)
+        (px, py), (tx, ty), ds = self._pl[i], self._tl[i], s - self._sl[i]
+        return px + ds * tx, py + ds * ty
+
+    def frame_at(self, s: float) -> tuple[tuple[float, float], tuple[float, float]]:
+        """The unit tangent and the unit left normal at arc length ``s``."""
+        tx, ty = self._tl[self._index(s)]
+        return (tx, ty), (-ty, tx)
+
     def project(self, point, s_lo: float = 0.0, s_hi: float | None = None) -> tuple[float, float]:
         """The arc length in ``[s_lo, s_hi]`` of the path point nearest to ``point``, and its distance."""
-        p = np.asarray(point, dtype=np.float64)
-        s_hi = self.length if s_hi is None else min(float(s_hi), self.length)
-        s_lo = min(max(float(s_lo), 0.0), s_hi)
-        a = np.clip(self._s[:-1], s_lo, s_hi)  # each segment's part inside the window
-        b = np.clip(self._s[1:], s_lo, s_hi)
-        start = self.at(a)
-        rel = np.einsum("ij,ij->i", p - start, self._tangents)
-        s_cand = a + np.clip(rel, 0.0, b - a)
-        d = np.linalg.norm(self.at(s_cand) - p, axis=1)
-        i = int(np.argmin(d))
-        return float(s_cand[i]), float(d[i])
-
-    def distance(self, point) -> float:
-        """Distance from ``point`` to the whole path (the cross-track error used in the metrics)."""
-        return self.project(point)[1]
+        px, py = float(point[0]), float(point[1])
+        s_hi = self.length if s_hi is None or s_hi > self.length else float(s_hi)
+        s_lo = 0.0 if s_lo < 0.0 else (s_hi if s_lo > s_hi else float(s_lo))
+        best_s, best_d = s_lo, math.inf
+        for i in range(self._index(s_lo), self._index(s_hi) + 1):
+            s0 = self._sl[i]
+            a, b = max(s0, s_lo), min(self._sl[i + 1], s_hi)
+            (ox, oy), (tx, ty) = self._pl[i], self._tl[i]
+            f = s0 + (px - ox) * tx + (py - oy) * ty  # arc length of the foot point
+            f = a if f < a else (b if f > b else f)
+            d = math.hypot(ox + (f - s0) * tx - px, oy + (f - s0) * ty - py)
+            if d < best_d:
+                best_s, best_d = f, d
+        return best_s, best_d
 
     def signed_error(self, point, s: float) -> float:
         """Signed distance of ``point`` from the path point at ``s``, positive to the left."""
-        p = np.asarray(point, dtype=np.float64)
-        return float(np.dot(p - self.at(s), self.normal(s)))
+        qx, qy = self.point_at(s)
+        _, (nx, ny) = self.frame_at(s)
+        return (float(point[0]) - qx) * nx + (float(point[1]) - qy) * ny
 
 
 class PathTracker:
@@ -117,29 +156,45 @@ class PathTracker:
         self.lookahead = float(lookahead)
         self.goal_tolerance = float(goal_tolerance)
         self.s = 0.0
+        self.error = math.inf  # distance from the tracked point to the path in the window
+        self.foot = 0.0  # arc length of the nearest path point in the window
         self.started = False
         self.finished = False
+        self._start = path.point_at(0.0)
+        self._end = path.point_at(path.length)
 
     def update(self, position) -> None:
-        p = np.asarray(position, dtype=np.float64)
+        """Advance the progress for the tracked point ``position``; sets :attr:`foot` and
+        :attr:`error`, the nearest path point in the window ``[s, s + lookahead]`` and its distance."""
+        px, py = float(position[0]), float(position[1])
         if not self.started:
-            self.started = bool(np.linalg.norm(p - self.path.start) <= self.lookahead)
+            sx, sy = self._start
+            self.started = math.hypot(px - sx, py - sy) <= self.lookahead
+        s_new, self.error = self.path.project((px, py), self.s, self.s + self.lookahead)
+        self.foot = s_new
         if self.started:
-            s_new, d = self.path.project(p, self.s, self.s + self.lookahead)
-            if d <= self.lookahead:
-                self.s = max(self.s, s_new)
-            self.finished = bool(
+            if self.error <= self.lookahead and s_new > self.s:
+                self.s = s_new
+            ex, ey = self._end
+            self.finished = (
                 self.s >= self.path.length - self.goal_tolerance
-                and np.linalg.norm(p - self.path.end) <= self.goal_tolerance
+                and math.hypot(px - ex, py - ey) <= self.goal_tolerance
             )
 
-    def target_arclengths(self, n: int) -> np.ndarray:
+    def target_arclengths(self, n: int) -> list[float]:
         base = self.s + self.lookahead if self.started else 0.0
-        return np.clip(base + self.lookahead * np.arange(n), 0.0, self.path.length)
+        L = self.path.length
+        if n == 1:
+            return [base if base < L else L]
+        return [min(base + self.lookahead * i, L) for i in range(n)]
 
     def targets(self, n: int = 1) -> np.ndarray:
         """The ``n`` target points ahead, shape ``(n, 2)``."""
-        return self.path.at(self.target_arclengths(n))
+        return np.array(self.target_points(n))
+
+    def target_points(self, n: int = 1) -> list[tuple[float, float]]:
+        """The ``n`` target points ahead, as float pairs."""
+        return [self.path.point_at(s) for s in self.target_arclengths(n)]
 
     @property
     def completion(self) -> float:
@@ -168,22 +223,30 @@ def random_polyline(
 
     Each segment has a length in ``segment_length`` and turns left or right by an angle in
     ``turn_angle`` (sharp: 60 to 150 degrees by default); every vertex stays ``margin`` inside
-    the field.
+    the field (a turn that would leave it is mirrored, and failing that, redrawn).
     """
     lo, hi = field[0] + margin, field[1] - margin
-    pts = [rng.uniform(lo, hi, size=2)]
-    heading = rng.uniform(-np.pi, np.pi)
+    (l0, l1), (a0, a1) = segment_length, turn_angle
+
+    def fresh_start():
+        x, y, h = rng.random(3).tolist()
+        return [(lo + (hi - lo) * x, lo + (hi - lo) * y)], math.pi * (2.0 * h - 1.0)
+
+    pts, heading = fresh_start()
     tries = 0
     while len(pts) <= n_segments:
         if tries >= max_tries:  # boxed in: restart from a new point
-            pts, heading, tries = [rng.uniform(lo, hi, size=2)], rng.uniform(-np.pi, np.pi), 0
-        turn = 0.0 if len(pts) == 1 else rng.choice([-1.0, 1.0]) * rng.uniform(*turn_angle)
-        h = heading + turn
-        nxt = pts[-1] + rng.uniform(*segment_length) * np.array([np.cos(h), np.sin(h)])
+            (pts, heading), tries = fresh_start(), 0
+        r_sign, r_turn, r_len = rng.random(3).tolist()
+        turn = 0.0 if len(pts) == 1 else (1.0 if r_sign < 0.5 else -1.0) * (a0 + (a1 - a0) * r_turn)
+        length = l0 + (l1 - l0) * r_len
         tries += 1
-        if np.all(nxt >= lo) and np.all(nxt <= hi):
-            pts.append(nxt)
-            heading = h
+        for h in (heading + turn, heading - turn):  # if a turn leaves the field, try its mirror
+            x, y = pts[-1][0] + length * math.cos(h), pts[-1][1] + length * math.sin(h)
+            if lo <= x <= hi and lo <= y <= hi:
+                pts.append((x, y))
+                heading = h
+                break
     return Path(np.array(pts))
 
 

@@ -43,6 +43,8 @@ Those of ``UnicyclePath-v0`` except the velocity ranges, plus ``epsilon=0.1``, `
 
 from __future__ import annotations
 
+import math
+
 import gymnasium as gym
 import numpy as np
 
@@ -51,19 +53,20 @@ from pathrl.envs._path_env import PathFollowingEnv, to_range
 from pathrl.envs.paths import Path
 
 
-def pid_direction(e: float, e_integral: float, e_rate: float, gains, normal, tangent) -> np.ndarray:
+def pid_direction(e: float, e_integral: float, e_rate: float, gains, normal, tangent) -> tuple[float, float]:
     """Eq. 12: the unit direction of ``V_final = -C_K(e) V_p + V_f``."""
     kp, ki, kd = gains
     c = kp * e + ki * e_integral + kd * e_rate
-    v = -c * np.asarray(normal) + np.asarray(tangent)
-    return v / np.linalg.norm(v)
+    vx, vy = -c * normal[0] + tangent[0], -c * normal[1] + tangent[1]
+    n = math.hypot(vx, vy)
+    return vx / n, vy / n
 
 
 def feedback_linearisation(v_point, theta: float, epsilon: float) -> tuple[float, float]:
     """Eqs. 13-14: the unicycle's ``(u, omega)`` that move the point ``epsilon`` ahead at ``v_point``."""
     vx, vy = v_point
-    c, s = np.cos(theta), np.sin(theta)
-    return float(vx * c + vy * s), float((-vx * s + vy * c) / epsilon)
+    c, s = math.cos(theta), math.sin(theta)
+    return vx * c + vy * s, (-vx * s + vy * c) / epsilon
 
 
 class UnicyclePIDEnv(PathFollowingEnv):
@@ -95,44 +98,49 @@ class UnicyclePIDEnv(PathFollowingEnv):
         self._e_prev = 0.0
         self._e_int = 0.0
 
-    def tracked_point(self) -> np.ndarray:
+    def tracked_point(self) -> tuple[float, float]:
         """The holonomic point ``epsilon`` ahead of the robot."""
-        th = self.pose[2]
-        return self.pose[:2] + self.epsilon * np.array([np.cos(th), np.sin(th)])
+        x, y, th = self._pose
+        return x + self.epsilon * math.cos(th), y + self.epsilon * math.sin(th)
 
-    def reference(self) -> tuple[float, np.ndarray, np.ndarray]:
-        """``(e, V_p, V_f)``: the signed error of the point, and the path's normal and tangent there."""
+    def reference(self):
+        """``(e, V_p, V_f)``: the signed error of the point, and the path's normal and tangent at
+        the nearest path point the tracker found for it (on the approach line before the path)."""
         h = self.tracked_point()
         if self.tracker.started:
-            tr = self.tracker
-            path, (s, _) = self.path, self.path.project(h, tr.s - tr.lookahead, tr.s + tr.lookahead)
+            path, s = self.path, self.tracker.foot
         else:
             path = self._approach
             s, _ = path.project(h)
-        return path.signed_error(h, s), path.normal(s), path.tangent(s)
+        tangent, normal = path.frame_at(s)
+        return path.signed_error(h, s), normal, tangent
 
     def gains(self, action) -> np.ndarray:
         """``(K_p, K_i, K_d)`` for a policy action in [-1, 1]^3."""
-        a = check_action(action, (3,))
-        return np.array([to_range(a[i], *self.gain_ranges[i]) for i in range(3)])
+        return np.array(self._gains(check_action(action, (3,))))
+
+    def _gains(self, a) -> tuple[float, float, float]:
+        (p0, p1), (i0, i1), (d0, d1) = self.gain_ranges
+        return to_range(a[0], p0, p1), to_range(a[1], i0, i1), to_range(a[2], d0, d1)
 
     def on_reset(self) -> None:
-        start = self.tracked_point()
+        start = np.array(self.tracked_point())
         far = np.linalg.norm(start - self.path.start) > 1e-9
         self._approach = Path([start, self.path.start]) if far else Path([start - 1e-3, start])
         self._e_prev, _, _ = self.reference()
         self._e_int = 0.0
 
-    def extra_obs(self) -> np.ndarray:
-        return np.array([self._e_prev, self._e_int])
+    def extra_obs(self) -> list[float]:
+        return [self._e_prev, self._e_int]
 
     def velocities(self, action):
-        k = self.gains(action)
+        k = self._gains(check_action(action, (3,)))
         e, normal, tangent = self.reference()
         lim = self.integral_limit
-        self._e_int = float(np.clip(self._e_int + e * self.dt, -lim, lim))
+        e_int = self._e_int + e * self.dt
+        self._e_int = -lim if e_int < -lim else (lim if e_int > lim else e_int)
         e_rate = (e - self._e_prev) / self.dt
         self._e_prev = e
-        v_point = self.speed * pid_direction(e, self._e_int, e_rate, k, normal, tangent)
-        u, omega = feedback_linearisation(v_point, self.pose[2], self.epsilon)
+        dx, dy = pid_direction(e, self._e_int, e_rate, k, normal, tangent)
+        u, omega = feedback_linearisation((self.speed * dx, self.speed * dy), self._pose[2], self.epsilon)
         return u, omega, {"gains": k, "cross_track_error_point": e}

@@ -6,7 +6,11 @@ checks, so there is one definition of each reward.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
+
+from pathrl._backend import ARRAY, SCALAR
 
 #: Goal positions of the PPS paper's double integrator (Table 1): G1 is near and worth 1,
 #: G2 is far and worth 2.
@@ -15,6 +19,12 @@ G2 = (6.0, 0.0)
 
 #: alpha of Eq. 9 of the path-following paper.
 ALPHA = 10.0
+
+
+def _two_goal(x, v, g1, g2, w1, w2, m):
+    d1 = m.hypot(x - g1[0], v - g1[1])
+    d2 = m.hypot(x - g2[0], v - g2[1])
+    return m.maximum(w1 * (1.0 - m.tanh(d1)), w2 * (1.0 - m.tanh(d2)))
 
 
 def two_goal_reward(states, g1=G1, g2=G2, w1: float = 1.0, w2: float = 2.0) -> np.ndarray:
@@ -27,9 +37,21 @@ def two_goal_reward(states, g1=G1, g2=G2, w1: float = 1.0, w2: float = 2.0) -> n
     X = np.asarray(states, dtype=np.float64)
     if X.shape[-1:] != (2,):
         raise ValueError(f"states must have shape (..., 2), got {X.shape}")
-    d1 = np.linalg.norm(X - np.asarray(g1, dtype=np.float64), axis=-1)
-    d2 = np.linalg.norm(X - np.asarray(g2, dtype=np.float64), axis=-1)
-    return np.maximum(w1 * (1.0 - np.tanh(d1)), w2 * (1.0 - np.tanh(d2)))
+    return _two_goal(X[..., 0], X[..., 1], g1, g2, w1, w2, ARRAY)
+
+
+def two_goal_reward_scalar(x: float, v: float, g1=G1, g2=G2, w1: float = 1.0, w2: float = 2.0) -> float:
+    """:func:`two_goal_reward` of one state ``(x, v)``, with ``math`` (the env's fast path)."""
+    return _two_goal(x, v, g1, g2, w1, w2, SCALAR)
+
+
+def _eq9_terms(theta, d, omega, alpha, m):
+    theta_p = m.minimum(2.0 * m.abs(theta), math.pi)
+    d2 = d * d
+    r_direction = math.pi - 2.0 * theta_p
+    r_distance = m.where(d2 * alpha <= 1.0, alpha, 1.0 / m.maximum(d2, 1e-300)) * m.cos(theta_p)
+    r_rotation = -m.abs(omega)
+    return r_direction, r_distance, r_rotation
 
 
 def reward_terms(theta, d_goal, omega, alpha: float = ALPHA):
@@ -43,16 +65,8 @@ def reward_terms(theta, d_goal, omega, alpha: float = ALPHA):
         R_distance  = min(1 / d_goal^2, alpha) cos(theta')
         R_rotation  = -|omega|
     """
-    theta = np.asarray(theta, dtype=np.float64)
-    d = np.asarray(d_goal, dtype=np.float64)
-    omega = np.asarray(omega, dtype=np.float64)
-    theta_p = np.minimum(2.0 * np.abs(theta), np.pi)
-    with np.errstate(divide="ignore"):
-        inv_d2 = np.where(d > 0, 1.0 / np.square(np.where(d > 0, d, 1.0)), np.inf)
-    r_direction = np.pi - 2.0 * theta_p
-    r_distance = np.minimum(inv_d2, alpha) * np.cos(theta_p)
-    r_rotation = -np.abs(omega)
-    return r_direction, r_distance, r_rotation
+    theta, d, omega = (np.asarray(a, dtype=np.float64) for a in (theta, d_goal, omega))
+    return _eq9_terms(theta, d, omega, alpha, ARRAY)
 
 
 def path_following_reward(
@@ -72,6 +86,13 @@ def path_following_reward(
     """
     r_dir, r_dist, r_rot = reward_terms(theta, d_goal, omega, alpha)
     return direction * r_dir + distance * r_dist + rotation * r_rot
+
+
+def path_following_reward_scalar(theta: float, d_goal: float, omega: float, alpha: float = ALPHA,
+                                 rotation: bool = True) -> float:
+    """:func:`path_following_reward` for one step, with ``math`` (the envs' fast path)."""
+    r_dir, r_dist, r_rot = _eq9_terms(theta, d_goal, omega, alpha, SCALAR)
+    return r_dir + r_dist + (r_rot if rotation else 0.0)
 
 
 def heading_to(target_rel) -> np.ndarray:

@@ -9,6 +9,8 @@ distance ahead of its progress along the path (progress never moves backwards).
 ### Dynamics
 Eqs. 1-3, ``xdot = u cos(theta)``, ``ydot = u sin(theta)``, ``thetadot = omega``, Euler steps of
 ``dt`` (0.1 s), see :func:`pathrl.envs._path_env.unicycle_step`.
+``info["cross_track_error"]`` is the distance to the path near the robot's progress; the
+metrics take the distance to the whole path, :meth:`Path.distance` over the trajectory.
 
 ### Action space
 ``Box(-1, 1, (2,), float32)``, mapped linearly to the forward velocity ``u`` in ``u_range``
@@ -60,4 +62,4 @@ class UnicyclePathEnv(PathFollowingEnv):
 
     def velocities(self, action):
         a = check_action(action, (2,))
-        return float(to_range(a[0], *self.u_range)), float(to_range(a[1], *self.omega_range)), {}
+        return to_range(a[0], *self.u_range), to_range(a[1], *self.omega_range), {}

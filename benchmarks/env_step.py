@@ -1,0 +1,56 @@
+"""Steps per second of each pathrl env against gymnasium's Pendulum-v1, measured in one run.
+
+Run: OMP_NUM_THREADS=1 .venv/bin/python benchmarks/env_step.py [--steps 20000] [--repeats 3]
+Target (issue 2): every ratio ours / Pendulum-v1 >= 1.0. Timings are interleaved and the best of
+``repeats`` is kept, so background load affects all envs alike.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import gymnasium as gym
+import numpy as np
+
+import pathrl
+
+BASELINE = "Pendulum-v1"
+
+
+def steps_per_second(env_id: str, n_steps: int, seed: int = 0) -> float:
+    env = gym.make(env_id).unwrapped  # the raw env, as a vectorised trainer would step it
+    rng = np.random.default_rng(seed)
+    actions = rng.uniform(-1, 1, size=(n_steps, *env.action_space.shape)).astype(np.float32)
+    if env_id == BASELINE:
+        actions *= 2.0  # Pendulum's torque range is [-2, 2]
+    env.reset(seed=seed)
+    t0 = time.perf_counter()
+    for a in actions:
+        _, _, term, trunc, _ = env.step(a)
+        if term or trunc:
+            env.reset()
+    return n_steps / (time.perf_counter() - t0)
+
+
+def main(argv=None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--steps", type=int, default=20_000)
+    ap.add_argument("--repeats", type=int, default=3)
+    args = ap.parse_args(argv)
+    ids = [BASELINE, *pathrl.envs.ENV_IDS]
+    best = dict.fromkeys(ids, 0.0)
+    for _ in range(args.repeats):
+        for env_id in ids:
+            best[env_id] = max(best[env_id], steps_per_second(env_id, args.steps))
+    print(f"steps/s, best of {args.repeats} x {args.steps} steps (raw envs, no TimeLimit wrapper)")
+    print(f"| env | steps/s | ratio to {BASELINE} |")
+    print("| --- | ---: | ---: |")
+    for env_id in ids:
+        print(f"| {env_id} | {best[env_id]:,.0f} | {best[env_id] / best[BASELINE]:.2f} |")
+    worst = min(best[i] / best[BASELINE] for i in ids[1:])
+    print(f"worst ratio {worst:.2f} (target >= 1.0): {'met' if worst >= 1.0 else 'NOT met'}")
+
+
+if __name__ == "__main__":
+    main()
