@@ -133,11 +133,18 @@ class Path:
                 best_s, best_d = f, d
         return best_s, best_d
 
+    def local_frame(self, point, s: float) -> tuple[float, tuple[float, float], tuple[float, float]]:
+        """``(e, normal, tangent)`` at arc length ``s``: the signed distance of ``point`` from the
+        path point at ``s`` (positive to the left), the unit left normal and the unit tangent."""
+        s = 0.0 if s < 0.0 else (self.length if s > self.length else s)
+        i = self._index(s)
+        (px, py), (tx, ty), ds = self._pl[i], self._tl[i], s - self._sl[i]
+        e = (float(point[0]) - px - ds * tx) * -ty + (float(point[1]) - py - ds * ty) * tx
+        return e, (-ty, tx), (tx, ty)
+
     def signed_error(self, point, s: float) -> float:
         """Signed distance of ``point`` from the path point at ``s``, positive to the left."""
-        qx, qy = self.point_at(s)
-        _, (nx, ny) = self.frame_at(s)
-        return (float(point[0]) - qx) * nx + (float(point[1]) - qy) * ny
+        return self.local_frame(point, s)[0]
 
 
 class PathTracker:

@@ -112,8 +112,7 @@ class UnicyclePIDEnv(PathFollowingEnv):
         else:
             path = self._approach
             s, _ = path.project(h)
-        tangent, normal = path.frame_at(s)
-        return path.signed_error(h, s), normal, tangent
+        return path.local_frame(h, s)
 
     def gains(self, action) -> np.ndarray:
         """``(K_p, K_i, K_d)`` for a policy action in [-1, 1]^3."""
