@@ -1,0 +1,265 @@
+"""Metrics and plots of the path-following experiments (Figs. 3-5 of the path-following paper).
+
+- :class:`EpochRewardRecorder`, an SB3 callback: the average reward per episode over training
+  epochs (Fig. 3). An *epoch* is a fixed number ``steps_per_epoch`` of env steps, as in
+  Spinning Up (which the authors used). For every episode that ends during an epoch it keeps
+  the episode's reward per step (its return divided by its length, whose maximum is Eq. 9's
+  per-step peak ``10 + pi``) and its return; the epoch's value is the mean over those episodes.
+- :func:`run_episode`, :func:`evaluate`, :func:`summarize`: completion rate, mean and maximum
+  cross-track error, time to finish, for any object with SB3's ``predict`` (a trained model, or
+  a classical tracker from :mod:`pathrl.control`), on the same seeds and paths.
+- :func:`plot_reward_curves`, :func:`plot_trajectories`: the figures, also saved as PNG.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from stable_baselines3.common.callbacks import BaseCallback
+
+from pathrl._checks import check_int
+from pathrl.envs.rewards import ALPHA
+
+#: Eq. 9's largest reward per step: ``alpha + pi`` (facing a target closer than 1/sqrt(alpha)).
+PEAK_REWARD = ALPHA + np.pi
+
+
+def on_path_ceiling(lookahead: float, alpha: float = ALPHA) -> float:
+    """The largest reward per step of Eq. 9 while the robot is on a straight path.
+
+    The target is ``lookahead`` ahead, so ``d_goal >= lookahead`` and the peak is
+    ``pi + min(1 / lookahead^2, alpha)``: ``10 + pi`` only when ``lookahead <= 1/sqrt(alpha)``.
+    """
+    return float(np.pi + min(1.0 / lookahead**2, alpha))
+
+
+class EpochRewardRecorder(BaseCallback):
+    """Per-episode records during training, grouped into epochs of ``steps_per_epoch`` env steps.
+
+    ``episodes`` is a list of dicts (``end_step``, ``ret``, ``length``, ``reward_per_step``,
+    ``completion``, ``finished``); :meth:`epochs` groups them. Works with PPO and the off-policy
+    algorithms alike (it reads ``rewards``, ``dones`` and ``infos`` of every vectorised step).
+    """
+
+    def __init__(self, steps_per_epoch: int, verbose: int = 0):
+        super().__init__(verbose)
+        self.steps_per_epoch = check_int("steps_per_epoch", steps_per_epoch, low=1)
+        self.episodes: list[dict] = []
+        self._ret = self._len = None
+
+    def _on_training_start(self) -> None:
+        n = self.training_env.num_envs
+        if self._ret is None:
+            self._ret, self._len = np.zeros(n), np.zeros(n, dtype=int)
+
+    def _on_step(self) -> bool:
+        rewards = np.asarray(self.locals["rewards"], dtype=np.float64)
+        dones = np.asarray(self.locals["dones"], dtype=bool)
+        infos = self.locals["infos"]
+        self._ret += rewards
+        self._len += 1
+        for i in np.flatnonzero(dones):
+            info = infos[i]
+            length = int(self._len[i])
+            self.episodes.append(
+                dict(
+                    end_step=int(self.num_timesteps),
+                    ret=float(self._ret[i]),
+                    length=length,
+                    reward_per_step=float(self._ret[i] / length),
+                    completion=float(info.get("completion", np.nan)),
+                    finished=bool(info.get("finished", False)),
+                )
+            )
+            self._ret[i], self._len[i] = 0.0, 0
+        return True
+
+    def epochs(self, n_epochs: int | None = None) -> dict[str, np.ndarray]:
+        """Per epoch: ``reward_per_step``, ``ret``, ``completion``, ``finished`` (means over the
+        episodes that ended in it; NaN if none did) and ``n_episodes``.
+
+        Epoch ``e`` holds the episodes that ended at env steps ``(e spe, (e + 1) spe]``.
+        """
+        if n_epochs is None:
+            n_epochs = max(
+                (int(np.ceil(ep["end_step"] / self.steps_per_epoch)) for ep in self.episodes), default=0
+            )
+        out = {k: np.full(n_epochs, np.nan) for k in ("reward_per_step", "ret", "completion", "finished")}
+        out["n_episodes"] = np.zeros(n_epochs, dtype=int)
+        idx = np.array([(ep["end_step"] - 1) // self.steps_per_epoch for ep in self.episodes], dtype=int)
+        for e in range(n_epochs):
+            eps = [ep for ep, i in zip(self.episodes, idx) if i == e]
+            out["n_episodes"][e] = len(eps)
+            for k in ("reward_per_step", "ret", "completion", "finished"):
+                if eps:
+                    out[k][e] = float(np.mean([ep[k] for ep in eps]))
+        return out
+
+
+# ---------------------------------------------------------------- evaluation
+
+
+def run_episode(policy, env, seed: int, deterministic: bool = True, settle: float = 1.0) -> dict:
+    """One episode of ``policy`` (anything with SB3's ``predict``) on a path-following env.
+
+    ``env`` is a ``PathFollowingEnv`` (``UnicyclePath-v0`` or ``UnicyclePID-v0``, unwrapped); its
+    path sampler and ``seed`` fix the path and the start pose, so every policy given the same
+    seed meets the same path from the same pose. The cross-track error, the distance from the
+    robot's position to the whole path (:meth:`Path.distance`), counts once the robot has
+    covered the first ``settle`` metres of the path: before, it is driving to the path's
+    beginning and arriving at it (progress starts within a lookahead of ``p(0)``, from any
+    heading), which is not tracking.
+    """
+    obs, _ = env.reset(seed=int(seed))
+    rewards, progress = [], [env.tracker.s if env.tracker.started else -np.inf]
+    info = {"finished": False, "left_field": False, "completion": 0.0}
+    while True:
+        action, _ = policy.predict(obs, deterministic=deterministic)
+        obs, r, terminated, truncated, info = env.step(action)
+        rewards.append(r)
+        progress.append(env.tracker.s if env.tracker.started else -np.inf)
+        if terminated or truncated:
+            break
+    n = len(rewards)
+    traj = np.asarray(env.trajectory, dtype=np.float64)
+    cte = env.path.distance(traj[:, :2])[np.asarray(progress) >= settle]
+    return dict(
+        seed=int(seed),
+        ret=float(np.sum(rewards)),
+        length=n,
+        reward_per_step=float(np.mean(rewards)),
+        completion=float(info["completion"]),
+        finished=bool(info["finished"]),
+        left_field=bool(info["left_field"]),
+        mean_cte=float(cte.mean()) if cte.size else np.nan,
+        max_cte=float(cte.max()) if cte.size else np.nan,
+        time_to_finish=n * env.dt if info["finished"] else np.nan,
+        trajectory=traj,
+        path=env.path.points.copy(),
+    )
+
+
+def evaluate(policy, env, seeds, deterministic: bool = True, settle: float = 1.0) -> list[dict]:
+    """:func:`run_episode` for every seed in ``seeds``."""
+    return [run_episode(policy, env, s, deterministic, settle) for s in seeds]
+
+
+def summarize(episodes: list[dict]) -> dict[str, float]:
+    """The metrics over episodes.
+
+    ``completion_rate``: the fraction of episodes that finished the path. ``completion``: the
+    mean fraction of the path covered. ``mean_cte``: the mean over episodes of each one's mean
+    cross-track error; ``max_cte``: the largest cross-track error of all episodes.
+    ``time_to_finish``: the mean time in seconds of the finished episodes (NaN if none).
+    ``reward_per_step``, ``left_field_rate`` as named.
+    """
+    if not episodes:
+        raise ValueError("episodes must not be empty")
+
+    def col(k):
+        return np.array([ep[k] for ep in episodes], dtype=np.float64)
+
+    def nanmean(x):
+        return float(np.mean(x[~np.isnan(x)])) if np.any(~np.isnan(x)) else np.nan
+
+    return dict(
+        n_episodes=len(episodes),
+        completion_rate=float(col("finished").mean()),
+        completion=float(col("completion").mean()),
+        mean_cte=nanmean(col("mean_cte")),
+        max_cte=float(np.nanmax(col("max_cte"))) if np.any(~np.isnan(col("max_cte"))) else np.nan,
+        time_to_finish=nanmean(col("time_to_finish")),
+        reward_per_step=float(col("reward_per_step").mean()),
+        left_field_rate=float(col("left_field").mean()),
+    )
+
+
+# ---------------------------------------------------------------- plots
+
+
+def plot_reward_curves(
+    curves: dict,
+    warmup_epochs: int | None = None,
+    lookahead: float | None = None,
+    ax=None,
+    path=None,
+    title="Average reward per step of the episodes in each epoch",
+):
+    """Fig. 3: mean (line) and min-max over seeds (band) of each curve, with the 10 + pi peak.
+
+    ``curves`` maps a label to an array ``(n_seeds, n_epochs)``. ``warmup_epochs`` draws the end
+    of the curriculum's warm-up; ``lookahead`` draws :func:`on_path_ceiling`. Saved as ``path``
+    (PNG) if given. Returns the figure.
+    """
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7, 4.2)) if ax is None else (ax.figure, ax)
+    for label, c in curves.items():
+        c = np.atleast_2d(np.asarray(c, dtype=np.float64))
+        x = np.arange(1, c.shape[1] + 1)
+        with np.errstate(all="ignore"):
+            mean = np.nanmean(c, axis=0) if np.any(~np.isnan(c)) else c[0]
+        (line,) = ax.plot(x, mean, label=f"{label} ({c.shape[0]} seeds)")
+        if c.shape[0] > 1:
+            ax.fill_between(x, np.nanmin(c, axis=0), np.nanmax(c, axis=0), color=line.get_color(), alpha=0.15)
+    ax.axhline(PEAK_REWARD, color="k", ls="--", lw=1)
+    ax.annotate(r"peak $10+\pi$", (1, PEAK_REWARD), xytext=(2, -12), textcoords="offset points", fontsize=8)
+    if lookahead is not None:
+        ceil = on_path_ceiling(lookahead)
+        if abs(ceil - PEAK_REWARD) > 1e-9:
+            ax.axhline(ceil, color="gray", ls=":", lw=1)
+            ax.annotate(
+                f"on-path ceiling, lookahead {lookahead:g}",
+                (1, ceil),
+                xytext=(2, -12),
+                textcoords="offset points",
+                fontsize=8,
+                color="gray",
+            )
+    if warmup_epochs:
+        ax.axvline(warmup_epochs + 0.5, color="gray", lw=1)
+        ax.annotate(
+            "end of warm-up",
+            (warmup_epochs + 0.5, ax.get_ylim()[0]),
+            xytext=(3, 3),
+            textcoords="offset points",
+            fontsize=8,
+            color="gray",
+        )
+    ax.set_xlabel("epoch")
+    ax.set_ylabel("average reward per step of an episode")
+    ax.set_title(title, fontsize=10)
+    ax.legend(fontsize=7, loc="lower right")
+    if path is not None:
+        fig.savefig(path, dpi=120, bbox_inches="tight")
+    return fig
+
+
+def plot_trajectories(runs: dict, field=(-5.0, 5.0), path=None, title=None):
+    """Figs. 4-5: each label's trajectories (a list of ``(trajectory, path_points)``) in one panel.
+
+    Saved as ``path`` (PNG) if given. Returns the figure.
+    """
+    import matplotlib.pyplot as plt
+
+    n = len(runs)
+    if n == 0:
+        raise ValueError("runs must not be empty")
+    fig, axes = plt.subplots(1, n, figsize=(3.2 * n, 3.4), squeeze=False)
+    for ax, (label, items) in zip(axes[0], runs.items()):
+        for k, (traj, pts) in enumerate(items):
+            traj, pts = np.asarray(traj), np.asarray(pts)
+            (pl,) = ax.plot(pts[:, 0], pts[:, 1], color="0.6", lw=2.5, zorder=1)
+            ax.plot(traj[:, 0], traj[:, 1], lw=1, zorder=2, color=f"C{k}")
+            ax.plot(*traj[0, :2], "o", ms=3, color=f"C{k}")
+            ax.plot(*pts[0], "k>", ms=4)
+        ax.set_xlim(*field)
+        ax.set_ylim(*field)
+        ax.set_aspect("equal")
+        ax.set_title(label, fontsize=8)
+        ax.tick_params(labelsize=6)
+    if title:
+        fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    if path is not None:
+        fig.savefig(path, dpi=120, bbox_inches="tight")
+    return fig
