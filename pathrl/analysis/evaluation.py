@@ -1,0 +1,133 @@
+"""The evaluation protocol of Figure 3 of the PPS paper, the goal each episode ends at, the
+optimal-return ceiling, and the box plot of returns.
+
+Figure 3 (Hollenstein et al.): "Box plot of the return distributions (11 independent runs); each
+run consists of the mean of 10 evaluation runs. The evaluation runs are performed towards the end
+of the training process, equally spaced 10 learning episodes apart."
+
+- :func:`evaluation_schedule` picks the training episodes after which to evaluate.
+- :func:`evaluate_episode` runs one deterministic episode from (0, 0) and says which goal it ends
+  at (:func:`goal_reached`): G1 (the local optimum), G2 (the global one) or neither.
+- :func:`summarize_run` turns a run's evaluations into its score (the mean return).
+- :func:`return_boxplot` draws Figure 3 with a ceiling line: the optimal 100-step return from
+  (0, 0), :func:`pathrl.bellman.optimal_return` (finite-horizon DP on a fine grid).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+
+import numpy as np
+
+from pathrl._checks import check_int, check_positive
+from pathrl.bellman import goal_of
+from pathrl.envs.double_integrator import DoubleIntegratorEnv
+
+#: Distance (in the (x, xdot) plane, as the reward measures it) within which an episode's last
+#: state counts as "at" a goal. At 0.5 from G2 the reward is 2 (1 - tanh 0.5) = 1.08, more than
+#: G1's peak of 1, so an episode "at G2" has found the better goal.
+GOAL_RADIUS = 0.5
+
+
+def goal_reached(state, radius: float = GOAL_RADIUS) -> str:
+    """``"G1"``, ``"G2"`` or ``"none"``: the goal within ``radius`` of ``state = (x, xdot)``
+    (:func:`pathrl.bellman.goal_of`, with ``"none"`` for neither, so results stay JSON strings)."""
+    return goal_of(state, check_positive("radius", radius)) or "none"
+
+
+def evaluation_schedule(total_episodes: int, n_eval: int = 10, spacing: int = 10) -> list[int]:
+    """The training episodes (numbered from 1) after which to evaluate: the last ``n_eval``
+    episodes ``spacing`` apart, ending with the last one (Figure 3 of the PPS paper).
+
+    When training is too short for that (quick mode), the spacing shrinks to
+    ``total_episodes // n_eval`` (at least 1) and fewer evaluations may fit.
+    """
+    total = check_int("total_episodes", total_episodes, low=1)
+    n_eval = check_int("n_eval", n_eval, low=1)
+    spacing = check_int("spacing", spacing, low=1)
+    spacing = min(spacing, max(1, total // n_eval))
+    return sorted({total - k * spacing for k in range(n_eval) if total - k * spacing >= 1})
+
+
+def evaluate_episode(model, env: DoubleIntegratorEnv | None = None, deterministic: bool = True) -> dict:
+    """One evaluation episode of ``model`` (anything with SB3's ``predict``) from (0, 0).
+
+    ``env`` must start at (0, 0), i.e. have no exploring starts; by default a fresh
+    :class:`DoubleIntegratorEnv`. Returns ``{"return", "final_state", "goal"}``: the undiscounted
+    return of the 100 steps, the last state, and :func:`goal_reached` of it.
+    """
+    env = DoubleIntegratorEnv() if env is None else env
+    if getattr(env.unwrapped, "exploring_starts", False):
+        raise ValueError("evaluate_episode needs an env without exploring starts (it evaluates from (0, 0))")
+    obs, _ = env.reset()
+    total, done = 0.0, False
+    while not done:
+        action, _ = model.predict(obs, deterministic=deterministic)
+        obs, reward, terminated, truncated, _ = env.step(action)
+        total += float(reward)
+        done = terminated or truncated
+    final = np.asarray(env.unwrapped.state, dtype=np.float64).copy()
+    return {"return": total, "final_state": final.tolist(), "goal": goal_reached(final)}
+
+
+def summarize_run(evaluations: Sequence[Mapping]) -> dict:
+    """A run's Figure 3 score from its evaluation episodes.
+
+    Returns ``score`` (mean return), ``returns``, ``goals`` (one per episode), ``n_g1``/``n_g2``
+    (episodes ending at each goal) and ``reaches_g2``: True when at least half of the run's
+    evaluation episodes end at G2.
+    """
+    if not evaluations:
+        raise ValueError("evaluations must not be empty")
+    returns = [float(e["return"]) for e in evaluations]
+    goals = [str(e["goal"]) for e in evaluations]
+    n_g2 = goals.count("G2")
+    return {
+        "score": float(np.mean(returns)),
+        "returns": returns,
+        "goals": goals,
+        "n_g1": goals.count("G1"),
+        "n_g2": n_g2,
+        "reaches_g2": 2 * n_g2 >= len(goals),
+    }
+
+
+def return_boxplot(
+    returns: Mapping[str, Sequence[float]],
+    ceiling: float | None = None,
+    path=None,
+    ax=None,
+    title: str = "Evaluation returns (Figure 3 of the PPS paper)",
+):
+    """Box plot of each method's run scores, with the optimal return drawn as a dashed line.
+
+    ``returns`` maps a method's label to its runs' scores (one per run). Saves a PNG to ``path``
+    if given. Returns the matplotlib figure.
+    """
+    import matplotlib
+
+    if ax is None:
+        matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+
+    if not returns:
+        raise ValueError("returns must name at least one method")
+    if ax is None:
+        fig, ax = plt.subplots(figsize=(1.3 * len(returns) + 2.5, 4.0))
+    else:
+        fig = ax.figure
+    labels = list(returns)
+    data = [np.asarray(returns[k], dtype=np.float64) for k in labels]
+    ax.boxplot(data, showmeans=False)
+    ax.set_xticks(range(1, len(labels) + 1), labels, rotation=20)
+    for i, d in enumerate(data, start=1):
+        ax.scatter(np.full(len(d), i) + 0.12, d, s=10, color="0.3", zorder=3)
+    if ceiling is not None:
+        ax.axhline(ceiling, color="tab:red", ls="--", lw=1.2, label=f"optimal return {ceiling:.1f}")
+        ax.legend(loc="lower right", fontsize=8)
+    ax.set_ylabel("return (mean of the evaluation episodes)")
+    ax.set_title(title, fontsize=10)
+    fig.tight_layout()
+    if path is not None:
+        fig.savefig(path, dpi=120)
+    return fig

@@ -1,0 +1,603 @@
+"""Reproduce the PPS paper (Hollenstein et al., "How does explicit exploration influence Deep
+Reinforcement Learning?"): Table 2 (coverage) and Figure 3 (returns), from one resumable command.
+
+``pathrl reproduce exploration [--seeds 11] [--steps 100000] [--jobs N] [--quick]`` calls
+:func:`reproduce`. Every (method, exploring starts, seed) run is one
+:class:`~pathrl.experiments.runner.Job`; finished jobs are skipped on a rerun. The methods:
+
+- PPO, DDPG and SAC (Stable Baselines 2 settings, :mod:`pathrl.rl.agents`), for ``steps`` env
+  steps of 100-step episodes, without and with exploring starts (:func:`run_online`). Coverage is
+  over every state visited in training (:class:`~pathrl.rl.callbacks.StateRecorder`).
+- PPS: an LQR-RRT of ``steps`` env steps, all of whose transitions train SAC offline for as many
+  gradient steps as online SAC makes (:func:`run_pps`). Coverage is over the tree's states.
+- Optionally "PPS + fine-tuning" (method ``"pps_ft"``, not in the paper): PPS, then online SAC.
+
+Each run's score (Figure 3) is the mean return of 10 deterministic evaluation episodes from
+(0, 0), 10 learning episodes apart at the end of training (:mod:`pathrl.analysis.evaluation`);
+for PPS the 10 episodes are taken at 10 checkpoints as far apart in gradient steps.
+
+:func:`write_outputs` writes, into ``out``: ``coverage.md``/``coverage.csv`` (Table 2 with the
+paper's figures beside ours), ``returns.md``/``returns.csv`` (Figure 3's numbers and the runs
+reaching G2), ``returns_boxplot.png``, ``occupancy_<method>.png`` and ``README.md``.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import platform
+import shlex
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from pathrl._checks import check_int
+from pathrl.config import budget, quick_mode
+from pathrl.experiments.runner import Job, load_result, run_jobs
+
+#: Table 2 of the PPS paper: final coverage (percent of visited bins) by (method, exploring starts).
+PAPER_COVERAGE = {
+    ("ddpg", False): 15.5,
+    ("ppo", False): 20.8,
+    ("sac", False): 20.4,
+    ("pps", False): 79.3,
+    ("ddpg", True): 59.0,
+    ("ppo", True): 60.9,
+    ("sac", True): 61.0,
+}
+
+#: The paper's methods, in the order of Table 2's columns; ``"pps_ft"`` may be added.
+METHODS = [
+    ("ddpg", False),
+    ("ppo", False),
+    ("sac", False),
+    ("pps", False),
+    ("ddpg", True),
+    ("ppo", True),
+    ("sac", True),
+]
+ONLINE = ("ppo", "ddpg", "sac")
+PPS_METHODS = ("pps", "pps_ft")
+
+#: Evaluation protocol of Figure 3.
+N_EVAL, EVAL_SPACING, EPISODE_STEPS = 10, 10, 100
+
+#: The job arguments that do not change a result (kept out of the resume check).
+_VOLATILE = ("progress",)
+
+
+def method_label(algo: str, exploring_starts: bool = False) -> str:
+    """A method's name in tables and plots: "SAC", "SAC + ES", "PPS", "PPS + fine-tuning"."""
+    names = {"ppo": "PPO", "ddpg": "DDPG", "sac": "SAC", "pps": "PPS", "pps_ft": "PPS + fine-tuning"}
+    if algo not in names:
+        raise ValueError(f"algo must be one of {sorted(names)}, got {algo!r}")
+    return names[algo] + (" + ES" if exploring_starts else "")
+
+
+def job_name(algo: str, exploring_starts: bool, seed: int) -> str:
+    return f"{algo}{'-es' if exploring_starts else ''}-s{seed:02d}"
+
+
+def _coverage_fields(states, steps: int) -> dict:
+    from pathrl.analysis.coverage import coverage, n_bins, occupancy_grid
+
+    bins = n_bins(steps)
+    return {
+        "coverage": coverage(states, bins=bins),
+        "occupancy": occupancy_grid(states, bins=bins).astype(np.int32),
+        "n_states": len(states),
+        "bins": bins,
+    }
+
+
+def _score_fields(evaluations: list[dict]) -> dict:
+    from pathrl.analysis.evaluation import summarize_run
+
+    summary = summarize_run(evaluations)
+    return {**summary, "evaluations": evaluations}
+
+
+def _eval_env():
+    from pathrl.envs.double_integrator import DoubleIntegratorEnv
+
+    return DoubleIntegratorEnv(exploring_starts=False)
+
+
+def run_online(
+    algo: str,
+    exploring_starts: bool,
+    seed: int,
+    steps: int,
+    preset: str = "sb2",
+    n_eval: int = N_EVAL,
+    eval_spacing: int = EVAL_SPACING,
+    progress: bool = False,
+) -> dict:
+    """One run of PPO, DDPG or SAC for ``steps`` env steps (one job of the reproduction).
+
+    Returns the coverage of the visited states (and their occupancy grid), the Figure 3 score
+    from evaluation episodes after the scheduled training episodes, the training episode returns
+    and the time per env step.
+    """
+    import gymnasium as gym
+
+    from pathrl.analysis.evaluation import evaluate_episode, evaluation_schedule
+    from pathrl.rl.agents import make_agent
+    from pathrl.rl.callbacks import EpisodeEvaluator, StateRecorder
+
+    if algo not in ONLINE:
+        raise ValueError(f"algo must be one of {ONLINE}, got {algo!r}")
+    steps = check_int("steps", steps, low=EPISODE_STEPS)
+    env = gym.make("pathrl/DoubleIntegrator-v0", exploring_starts=bool(exploring_starts)).unwrapped
+    model = make_agent(algo, env, preset=preset, seed=seed)
+    eval_env = _eval_env()
+    recorder = StateRecorder()
+    schedule = evaluation_schedule(steps // EPISODE_STEPS, n_eval, eval_spacing)
+    evaluator = EpisodeEvaluator(lambda m: evaluate_episode(m, eval_env), schedule)
+    t0 = time.perf_counter()
+    model.learn(steps, callback=[recorder, evaluator], progress_bar=progress)
+    seconds = time.perf_counter() - t0
+    return {
+        "algo": algo,
+        "exploring_starts": bool(exploring_starts),
+        "seed": seed,
+        "steps": steps,
+        "preset": preset,
+        # PPO collects whole 128-step rollouts, so it may run a few steps past ``steps``
+        **_coverage_fields(recorder.states[:steps], steps),
+        **_score_fields(evaluator.results),
+        "episode_returns": np.asarray(evaluator.episode_returns),
+        "train_seconds": seconds,
+        "seconds_per_step": seconds / steps,
+    }
+
+
+def run_pps(
+    seed: int,
+    steps: int,
+    finetune_steps: int = 0,
+    horizon: int = 10,
+    preset: str = "sb2",
+    n_eval: int = N_EVAL,
+    eval_spacing: int = EVAL_SPACING,
+    progress: bool = False,
+) -> dict:
+    """One PPS run: an LQR-RRT of ``steps`` transitions, SAC trained on all of them offline for as
+    many gradient steps as online SAC makes in ``steps``, evaluated at checkpoints.
+
+    With ``finetune_steps > 0`` ("PPS + fine-tuning") the agent then trains online for that many
+    steps and is evaluated as the online methods are, after its last training episodes.
+    """
+    from pathrl.analysis.evaluation import evaluate_episode, evaluation_schedule
+    from pathrl.planning.rrt import grow_lqr_rrt
+    from pathrl.rl.agents import preset_kwargs
+    from pathrl.rl.callbacks import EpisodeEvaluator
+    from pathrl.rl.pps import (
+        fill_replay_buffer,
+        finetune,
+        make_pps_agent,
+        online_gradient_steps,
+        train_offline,
+    )
+
+    steps = check_int("steps", steps, low=EPISODE_STEPS)
+    finetune_steps = check_int("finetune_steps", finetune_steps, low=0)
+    t0 = time.perf_counter()
+    dataset = grow_lqr_rrt(steps, seed=seed, horizon=horizon, progress=progress)
+    rrt_seconds = time.perf_counter() - t0
+    model = make_pps_agent(len(dataset), seed=seed, preset=preset, extra_buffer=finetune_steps)
+    fill_replay_buffer(model, dataset)
+    sac = preset_kwargs("sac", preset)
+    n_grad = online_gradient_steps(
+        steps, sac.get("learning_starts", 100), sac.get("train_freq", 1), sac.get("gradient_steps", 1)
+    )
+    eval_env = _eval_env()
+    evaluations: list[dict] = []
+    checkpoints: list[int] = []
+    if not finetune_steps:
+        # the checkpoints sit where online SAC's evaluation episodes would: eval_spacing episodes
+        # (of EPISODE_STEPS gradient steps each) apart, the last one at the end.
+        schedule = evaluation_schedule(max(1, n_grad // EPISODE_STEPS), n_eval, eval_spacing)
+        last = schedule[-1]
+        checkpoints = [n_grad - (last - e) * EPISODE_STEPS for e in schedule]
+
+    def on_checkpoint(m, step):
+        evaluations.append({**evaluate_episode(m, eval_env), "gradient_step": step})
+
+    t1 = time.perf_counter()
+    train_offline(model, n_grad, checkpoints, on_checkpoint if checkpoints else None, progress=progress)
+    train_seconds = time.perf_counter() - t1
+    episode_returns: list[float] = []
+    if finetune_steps:
+        import gymnasium as gym
+
+        schedule = evaluation_schedule(max(1, finetune_steps // EPISODE_STEPS), n_eval, eval_spacing)
+        evaluator = EpisodeEvaluator(lambda m: evaluate_episode(m, eval_env), schedule)
+        env = gym.make("pathrl/DoubleIntegrator-v0").unwrapped
+        t2 = time.perf_counter()
+        finetune(model, env, finetune_steps, callback=evaluator, progress=progress)
+        train_seconds += time.perf_counter() - t2
+        evaluations, episode_returns = evaluator.results, evaluator.episode_returns
+    return {
+        "algo": "pps_ft" if finetune_steps else "pps",
+        "exploring_starts": False,
+        "seed": seed,
+        "steps": steps,
+        "finetune_steps": finetune_steps,
+        "preset": preset,
+        "gradient_steps": n_grad,
+        **_coverage_fields(dataset.next_states, steps),
+        **_score_fields(evaluations),
+        "episode_returns": np.asarray(episode_returns, dtype=np.float64),
+        "rrt_seconds": rrt_seconds,
+        "train_seconds": train_seconds,
+        "seconds_per_step": (rrt_seconds + train_seconds) / steps,
+    }
+
+
+def make_jobs(seeds, steps: int, methods=None, preset: str = "sb2") -> list[Job]:
+    """One job per (method, exploring starts, seed), seed by seed, so a partial run holds whole
+    seeds; within a seed the slowest (SAC, PPS) come first, for load balance."""
+    methods = list(METHODS if methods is None else methods)
+    for algo, es in methods:
+        if algo not in ONLINE + PPS_METHODS or (algo in PPS_METHODS and es):
+            raise ValueError(f"unknown method {(algo, es)!r}; choose from {METHODS + [('pps_ft', False)]}")
+    order = {"sac": 0, "pps_ft": 1, "pps": 2, "ddpg": 3, "ppo": 4}
+    methods.sort(key=lambda m: (order[m[0]], m[1]))
+    jobs = []
+    for seed in seeds:
+        for algo, es in methods:
+            if algo in ONLINE:
+                kw = dict(algo=algo, exploring_starts=es, seed=seed, steps=steps, preset=preset)
+                fn = "pathrl.experiments.exploration:run_online"
+            else:
+                kw = dict(
+                    seed=seed, steps=steps, preset=preset, finetune_steps=steps if algo == "pps_ft" else 0
+                )
+                fn = "pathrl.experiments.exploration:run_pps"
+            jobs.append(Job(job_name(algo, es, seed), fn, kw))
+    return jobs
+
+
+def _check_resumable(jobs: list[Job], out: Path) -> None:
+    """A finished result in ``out`` made with other settings must not pass for this run's."""
+    for job in jobs:
+        path = out / f"{job.name}.json"
+        if not path.exists():
+            continue
+        try:
+            old = json.loads(path.read_text()).get("job", {}).get("kwargs", {})
+        except ValueError:
+            continue  # unreadable: the runner treats it as unfinished and reruns it
+        new = {k: v for k, v in job.kwargs.items() if k not in _VOLATILE}
+        old = {k: v for k, v in old.items() if k not in _VOLATILE}
+        if old != new:
+            raise ValueError(
+                f"{path} was made with {old}, this run asks for {new}: use another --out, or delete the old results"
+            )
+
+
+def _clean_stale_temp_files(out: Path) -> None:
+    """Remove the hidden temporary files a killed run leaves behind (see runner._atomic_write)."""
+    for tmp in out.glob(".*.tmp"):
+        tmp.unlink(missing_ok=True)
+
+
+def reproduce(seeds=None, steps=None, jobs=None, quick=False, out=None, methods=None, progress=True) -> dict:
+    """Run (or resume) the reproduction and write its tables, plots and README into ``out``.
+
+    Defaults: the paper's 11 seeds and 1e5 steps into ``results/exploration``; with ``quick``
+    (or ``PATHRL_QUICK=1``) 2 seeds and 2000 steps into ``results/exploration-quick``. ``jobs``
+    processes run the jobs (joblib). Returns the summary written to ``summary.json``.
+    """
+    quick = bool(quick) or quick_mode()
+    n_seeds = check_int("seeds", seeds, low=1) if seeds is not None else (2 if quick else budget(11, 2))
+    steps = (
+        check_int("steps", steps, low=EPISODE_STEPS)
+        if steps is not None
+        else (2000 if quick else budget(100_000, 2000))
+    )
+    n_jobs = 1 if jobs is None else check_int("jobs", jobs, low=1)
+    out = Path(out if out is not None else ("results/exploration-quick" if quick else "results/exploration"))
+    out.mkdir(parents=True, exist_ok=True)
+    job_list = make_jobs(range(n_seeds), steps, methods)
+    _check_resumable(job_list, out)
+    _clean_stale_temp_files(out)
+    n_done = sum(load_result(out, j.name) is not None for j in job_list)
+    started = time.time()
+    results = run_jobs(job_list, out, n_jobs=n_jobs, progress=progress, desc="exploration runs")
+    session = {
+        "started": time.strftime("%Y-%m-%d %H:%M:%S", time.localtime(started)),
+        "wall_seconds": time.time() - started,
+        "jobs_run": len(job_list) - n_done,
+        "n_jobs": n_jobs,
+        "command": _command(n_seeds, steps, n_jobs, quick, out),
+    }
+    _append_session(out, session)
+    return write_outputs(results, out, steps=steps, n_seeds=n_seeds)
+
+
+def _command(n_seeds, steps, n_jobs, quick, out) -> str:
+    parts = [
+        "pathrl",
+        "reproduce",
+        "exploration",
+        "--seeds",
+        str(n_seeds),
+        "--steps",
+        str(steps),
+        "--jobs",
+        str(n_jobs),
+    ]
+    if quick:
+        parts.append("--quick")
+    parts += ["--out", str(out)]
+    return shlex.join(parts)
+
+
+def _append_session(out: Path, session: dict) -> None:
+    from pathrl.experiments.runner import _atomic_write
+
+    path = out / "sessions.json"
+    try:
+        sessions = json.loads(path.read_text())
+    except (OSError, ValueError):
+        sessions = []
+    sessions.append(session)
+    text = json.dumps(sessions, indent=1).encode()
+    _atomic_write(path, lambda fh: fh.write(text))
+
+
+# ---------------------------------------------------------------------------------- the outputs
+def summarize(results: dict) -> list[dict]:
+    """One row per method: coverage and Figure 3 statistics over its finished runs."""
+    by_method: dict[tuple, list[dict]] = {}
+    for r in results.values():
+        if r is not None:
+            by_method.setdefault((r["algo"], bool(r["exploring_starts"])), []).append(r)
+    order = {m: i for i, m in enumerate(METHODS + [("pps_ft", False)])}
+    rows = []
+    for key in sorted(by_method, key=lambda k: order.get(k, 99)):
+        runs = sorted(by_method[key], key=lambda r: r["seed"])
+        cov = np.array([r["coverage"] for r in runs])
+        scores = np.array([r["score"] for r in runs])
+        paper = PAPER_COVERAGE.get(key)
+        rows.append(
+            {
+                "method": method_label(*key),
+                "algo": key[0],
+                "exploring_starts": key[1],
+                "runs": len(runs),
+                "coverage_mean": float(cov.mean()),
+                "coverage_std": float(cov.std(ddof=1)) if len(cov) > 1 else 0.0,
+                "coverage_min": float(cov.min()),
+                "coverage_max": float(cov.max()),
+                "paper_coverage": paper,
+                "coverage_minus_paper": None if paper is None else float(cov.mean() - paper),
+                "return_median": float(np.median(scores)),
+                "return_mean": float(scores.mean()),
+                "return_min": float(scores.min()),
+                "return_max": float(scores.max()),
+                "runs_reaching_g2": int(sum(r["reaches_g2"] for r in runs)),
+                "episodes_at_g2": int(sum(r["n_g2"] for r in runs)),
+                "episodes_at_g1": int(sum(r["n_g1"] for r in runs)),
+                "episodes": int(sum(len(r["goals"]) for r in runs)),
+                "seconds_per_step": float(np.mean([r["seconds_per_step"] for r in runs])),
+                "job_seconds": float(sum(r.get("wall_seconds", 0.0) for r in runs)),
+                "scores": scores.tolist(),
+            }
+        )
+    return rows
+
+
+def _write_csv(path: Path, rows: list[dict], fields: list[str]) -> None:
+    with open(path, "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=fields, extrasaction="ignore")
+        w.writeheader()
+        for row in rows:
+            w.writerow({k: (f"{v:.4g}" if isinstance(v, float) else v) for k, v in row.items()})
+
+
+def _coverage_markdown(rows: list[dict]) -> str:
+    cell = {(r["algo"], r["exploring_starts"]): r for r in rows}
+    cols = [a for a in ("ddpg", "ppo", "sac", "pps", "pps_ft") if any(k[0] == a for k in cell)]
+    lines = [
+        "Final coverage, percent of visited bins (Table 2 of the PPS paper): ours, mean ± sd over the runs "
+        "[min-max], (paper).",
+        "",
+        "| | " + " | ".join(method_label(a) for a in cols) + " |",
+        "|---" * (len(cols) + 1) + "|",
+    ]
+    for es, name in ((False, "Non-Ex."), (True, "Ex.")):
+        cells = []
+        for a in cols:
+            r = cell.get((a, es))
+            if r is None:
+                cells.append("-")
+                continue
+            paper = "" if r["paper_coverage"] is None else f" ({r['paper_coverage']:.1f}%)"
+            cells.append(
+                f"{r['coverage_mean']:.1f}% ± {r['coverage_std']:.1f} [{r['coverage_min']:.1f}-{r['coverage_max']:.1f}]"
+                f"{paper}"
+            )
+        lines.append(f"| {name} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def _returns_markdown(rows: list[dict], ceiling: float) -> str:
+    lines = [
+        f"Evaluation returns (Figure 3 of the PPS paper); optimal 100-step return from (0, 0): {ceiling:.1f}.",
+        "A run reaches G2 when at least half of its evaluation episodes end within 0.5 of G2.",
+        "",
+        "| method | runs | median | mean | min | max | runs reaching G2 | episodes at G2 | episodes at G1 |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        lines.append(
+            f"| {r['method']} | {r['runs']} | {r['return_median']:.1f} | {r['return_mean']:.1f} | {r['return_min']:.1f}"
+            f" | {r['return_max']:.1f} | {r['runs_reaching_g2']}/{r['runs']} | {r['episodes_at_g2']}/{r['episodes']}"
+            f" | {r['episodes_at_g1']}/{r['episodes']} |"
+        )
+    return "\n".join(lines) + "\n"
+
+
+def _grid_points(grid: np.ndarray) -> np.ndarray:
+    """Points that rebuild ``grid`` exactly under the same binning: each bin's centre, repeated
+    as often as the bin was visited (the runs keep grids, not their 1e5 states)."""
+    from pathrl.envs.double_integrator import DEFAULT_LIMITS
+
+    low, high = DEFAULT_LIMITS.state_low, DEFAULT_LIMITS.state_high
+    bins = grid.shape[0]
+    centres = [low[d] + (np.arange(bins) + 0.5) * (high[d] - low[d]) / bins for d in range(2)]
+    ix, iv = np.nonzero(grid)
+    counts = grid[ix, iv]
+    return np.repeat(np.stack([centres[0][ix], centres[1][iv]], axis=1), counts, axis=0)
+
+
+def _occupancy_plots(results: dict, out: Path) -> list[str]:
+    from pathrl.analysis.plots import plot_occupancy
+
+    grids: dict[tuple, list[np.ndarray]] = {}
+    for r in results.values():
+        if r is not None:
+            grids.setdefault((r["algo"], bool(r["exploring_starts"])), []).append(r)
+    files = []
+    for (algo, es), runs in grids.items():
+        label = method_label(algo, es)
+        total = np.sum([r["occupancy"] for r in runs], axis=0)
+        cov = np.mean([r["coverage"] for r in runs])
+        name = f"occupancy_{algo}{'_es' if es else ''}.png"
+        title = f"{label}: visits summed over {len(runs)} runs (mean coverage {cov:.1f}%)"
+        plot_occupancy(_grid_points(total), bins=total.shape[0], title=title, save=out / name)
+        files.append(name)
+    return sorted(files)
+
+
+def _machine() -> str:
+    cpu = platform.processor() or platform.machine()
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    import stable_baselines3
+    import torch
+
+    return (
+        f"{cpu}, {os.cpu_count()} cores, {platform.system()} {platform.release()}; Python {sys.version.split()[0]}, "
+        f"torch {torch.__version__} (1 thread per job), stable-baselines3 {stable_baselines3.__version__}"
+    )
+
+
+def write_outputs(results: dict, out, steps: int, n_seeds: int) -> dict:
+    """Write the tables, plots, ``summary.json`` and README.md for the finished ``results``."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from pathrl.analysis.evaluation import return_boxplot
+    from pathrl.bellman import optimal_return
+
+    out = Path(out)
+    rows = summarize(results)
+    ceiling = float(optimal_return(start=(0.0, 0.0), horizon=EPISODE_STEPS))
+    cov_fields = [
+        "method",
+        "exploring_starts",
+        "runs",
+        "coverage_mean",
+        "coverage_std",
+        "coverage_min",
+        "coverage_max",
+        "paper_coverage",
+        "coverage_minus_paper",
+    ]
+    ret_fields = [
+        "method",
+        "exploring_starts",
+        "runs",
+        "return_median",
+        "return_mean",
+        "return_min",
+        "return_max",
+        "runs_reaching_g2",
+        "episodes_at_g2",
+        "episodes_at_g1",
+        "episodes",
+        "seconds_per_step",
+    ]
+    _write_csv(out / "coverage.csv", rows, cov_fields)
+    _write_csv(out / "returns.csv", rows, ret_fields)
+    (out / "coverage.md").write_text(_coverage_markdown(rows))
+    (out / "returns.md").write_text(_returns_markdown(rows, ceiling))
+    fig = return_boxplot(
+        {r["method"]: r["scores"] for r in rows}, ceiling=ceiling, path=out / "returns_boxplot.png"
+    )
+    plt.close(fig)
+    heatmaps = _occupancy_plots(results, out)
+    plt.close("all")
+    try:
+        sessions = json.loads((out / "sessions.json").read_text())
+    except (OSError, ValueError):
+        sessions = []
+    summary = {
+        "steps": steps,
+        "seeds": n_seeds,
+        "ceiling": ceiling,
+        "rows": rows,
+        "finished_jobs": sum(r is not None for r in results.values()),
+        "total_jobs": len(results),
+        "job_seconds": float(sum(r.get("wall_seconds", 0.0) for r in results.values() if r is not None)),
+        "session_wall_seconds": float(sum(s["wall_seconds"] for s in sessions)),
+        "sessions": sessions,
+    }
+    (out / "summary.json").write_text(json.dumps(summary, indent=1))
+    (out / "README.md").write_text(_readme(summary, heatmaps))
+    return summary
+
+
+def _readme(summary: dict, heatmaps: list[str]) -> str:
+    rows, sessions = summary["rows"], summary["sessions"]
+    commands = sorted({s["command"] for s in sessions}) or ["pathrl reproduce exploration"]
+    per_method = "\n".join(
+        f"| {r['method']} | {r['runs']} | {r['seconds_per_step'] * 1e3:.2f} | {r['job_seconds'] / 60:.1f} |"
+        for r in rows
+    )
+    return f"""# PPS paper reproduction: exploration (Table 2) and returns (Figure 3)
+
+Made by:
+
+```
+{chr(10).join(commands)}
+```
+
+(rerun the same command to resume; finished runs are skipped). Settings: {summary["seeds"]} seeds,
+{summary["steps"]} env steps per run, Stable Baselines 2 defaults (`pathrl/rl/agents.py`), 100-step episodes.
+Jobs finished: {summary["finished_jobs"]} of {summary["total_jobs"]}.
+
+Machine: {_machine()}.
+
+Time: {summary["session_wall_seconds"] / 60:.1f} min of wall time over {len(sessions)} session(s)
+(`sessions.json`); {summary["job_seconds"] / 3600:.2f} CPU-hours of jobs in total.
+
+| method | runs | ms per env step | job minutes (sum) |
+|---|---|---|---|
+{per_method}
+
+## Coverage (Table 2)
+
+{_coverage_markdown(rows)}
+CSV: `coverage.csv`. Heatmaps: {", ".join(f"`{h}`" for h in heatmaps)}.
+
+## Returns (Figure 3)
+
+{_returns_markdown(rows, summary["ceiling"])}
+Box plot: `returns_boxplot.png` (the dashed line is the optimal return, `pathrl.bellman.optimal_return`).
+CSV: `returns.csv`. Per-run results: `<method>-s<seed>.json` (+ `.npz`: occupancy grid, training returns).
+"""

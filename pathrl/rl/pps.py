@@ -1,0 +1,154 @@
+"""Planning for Policy Search (PPS): SAC trained on the transitions of an LQR-RRT.
+
+PPS paper (Hollenstein et al.), Section 2 and Figure 1: an LQR-RRT creates "a tree of data
+D = {(s, a, r, s'), ...} from which Soft-Actor Critic (SAC) learns a policy ... all the
+environment interaction data created by RRT are used as training data for the policy rather than
+using only successful trajectories as expert demonstrations."
+
+Read top to bottom:
+
+1. :func:`make_pps_agent`: a SAC with the paper's (Stable Baselines 2) settings
+   (:mod:`pathrl.rl.agents`), whose replay buffer is large enough for the whole dataset.
+2. :func:`fill_replay_buffer`: every transition of the
+   :class:`~pathrl.planning.rrt.TransitionDataset` goes into the buffer. ``done`` is False for
+   all of them (the double integrator never terminates, and an RRT edge is no time-limit end, so
+   ``TimeLimit.truncated`` is False too and SAC bootstraps through every transition); the actions
+   are already in the policy's [-1, 1] scale, which is SB3's buffer scale for a ``Box(-1, 1)``.
+3. :func:`train_offline`: SAC's gradient steps on the buffer, with no env interaction, as many as
+   an online SAC run of the same env-step budget makes (:func:`online_gradient_steps`), calling
+   back at checkpoints (where Figure 3's evaluation episodes are taken).
+4. :func:`finetune` (an extension, "PPS + fine-tuning"): continue online from the trained agent,
+   with the RRT data still in the buffer.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterable
+
+import numpy as np
+
+from pathrl._checks import check_int
+from pathrl.rl.agents import make_agent
+
+
+def online_gradient_steps(
+    steps: int, learning_starts: int = 100, train_freq: int = 1, gradient_steps: int = 1
+) -> int:
+    """Gradient steps an online SB3 off-policy run of ``steps`` env steps makes.
+
+    SB3 trains after every ``train_freq`` steps once ``num_timesteps > learning_starts``. With the
+    SB2 SAC settings (``learning_starts=100``, ``train_freq=1``, ``gradient_steps=1``) a run of
+    1e5 steps makes 99 900 of them.
+    """
+    steps = check_int("steps", steps, low=1)
+    learning_starts = check_int("learning_starts", learning_starts, low=0)
+    train_freq = check_int("train_freq", train_freq, low=1)
+    gradient_steps = check_int("gradient_steps", gradient_steps, low=1)
+    # multiples of train_freq in (learning_starts, steps]
+    rollouts = max(0, steps // train_freq - learning_starts // train_freq)
+    return rollouts * gradient_steps
+
+
+def make_pps_agent(
+    n_transitions: int, env=None, seed: int = 0, preset: str = "sb2", extra_buffer: int = 0, **overrides
+):
+    """SAC for PPS: the ``preset``'s settings, a replay buffer of ``n_transitions + extra_buffer``
+    (at least the preset's), on ``env`` (default: the double integrator from (0, 0))."""
+    from pathrl.envs.double_integrator import DoubleIntegratorEnv
+    from pathrl.rl.agents import preset_kwargs
+
+    n_transitions = check_int("n_transitions", n_transitions, low=1)
+    extra_buffer = check_int("extra_buffer", extra_buffer, low=0)
+    env = DoubleIntegratorEnv() if env is None else env
+    # SB2's SAC buffer holds 50 000 transitions; PPS must keep all 1e5 of the RRT's.
+    size = max(preset_kwargs("sac", preset).get("buffer_size", 1_000_000), n_transitions + extra_buffer)
+    overrides.setdefault("buffer_size", size)
+    return make_agent("sac", env, preset=preset, seed=seed, **overrides)
+
+
+def fill_replay_buffer(model, dataset) -> int:
+    """Add every transition of ``dataset`` to ``model.replay_buffer``; return how many.
+
+    ``dataset`` has ``states``, ``actions`` (policy scale), ``rewards`` and ``next_states``
+    (a :class:`~pathrl.planning.rrt.TransitionDataset`). Each is added with ``done=False`` and
+    ``TimeLimit.truncated=False``. Raises ValueError if the buffer is too small, the model's action
+    space is not ``Box(-1, 1)`` (then the buffer's scale would differ), or an action is outside
+    [-1, 1].
+    """
+    buf = model.replay_buffer
+    states = np.asarray(dataset.states, dtype=np.float64)
+    actions = np.asarray(dataset.actions, dtype=np.float64).reshape(len(states), -1)
+    rewards = np.asarray(dataset.rewards, dtype=np.float64).reshape(-1)
+    next_states = np.asarray(dataset.next_states, dtype=np.float64)
+    n = len(states)
+    if not (len(actions) == len(rewards) == len(next_states) == n):
+        raise ValueError("dataset arrays must have the same length")
+    space = model.action_space
+    if not (np.all(space.low == -1.0) and np.all(space.high == 1.0)):
+        raise ValueError(f"the model's action space must be Box(-1, 1), got {space}")
+    if np.any(np.abs(actions) > 1.0 + 1e-9):
+        raise ValueError("dataset actions must be in the policy scale [-1, 1]")
+    free = buf.buffer_size - buf.size()
+    if n > free:
+        raise ValueError(f"the replay buffer has room for {free} transitions, the dataset has {n}")
+    done = np.zeros(1, dtype=bool)
+    infos = [{"TimeLimit.truncated": False}]
+    for s, a, r, s2 in zip(states, actions, rewards, next_states):
+        buf.add(s[None], s2[None], a[None], np.array([r]), done, infos)
+    return n
+
+
+def _silent_logger(model) -> None:
+    from stable_baselines3.common.logger import Logger
+
+    model.set_logger(Logger(folder=None, output_formats=[]))
+
+
+def train_offline(
+    model,
+    gradient_steps: int,
+    checkpoints: Iterable[int] = (),
+    on_checkpoint: Callable[[object, int], None] | None = None,
+    chunk: int = 1000,
+    progress: bool = False,
+):
+    """Run ``gradient_steps`` SAC updates on the filled buffer, with no env interaction.
+
+    After the update numbered ``c`` for each ``c`` in ``checkpoints``, calls
+    ``on_checkpoint(model, c)``. Updates run in chunks of at most ``chunk`` between checkpoints,
+    with a tqdm bar if ``progress``. Returns ``model``.
+    """
+    from tqdm.auto import tqdm
+
+    total = check_int("gradient_steps", gradient_steps, low=0)
+    chunk = check_int("chunk", chunk, low=1)
+    marks = sorted({check_int("checkpoint", c, low=1, high=max(total, 1)) for c in checkpoints})
+    if marks and on_checkpoint is None:
+        raise ValueError("checkpoints need an on_checkpoint callback")
+    if model.replay_buffer.size() == 0:
+        raise ValueError("the replay buffer is empty: fill it first (fill_replay_buffer)")
+    _silent_logger(model)
+    done = 0
+    with tqdm(total=total, disable=not progress, desc="PPS gradient steps", unit="step") as bar:
+        while done < total:
+            stop = min([m for m in marks if m > done] + [total])
+            n = min(chunk, stop - done)
+            model.train(gradient_steps=n, batch_size=model.batch_size)
+            done += n
+            bar.update(n)
+            if done in marks:
+                on_checkpoint(model, done)
+    return model
+
+
+def finetune(model, env, steps: int, callback=None, progress: bool = False):
+    """PPS + fine-tuning: continue SAC online for ``steps`` env steps on ``env``.
+
+    The RRT transitions stay in the buffer (size it with ``extra_buffer`` in
+    :func:`make_pps_agent`). The agent acts with its trained policy from the first step: the
+    random warm-up (``learning_starts``) is skipped, since the buffer is full already.
+    """
+    steps = check_int("steps", steps, low=1)
+    model.set_env(env)
+    model.learning_starts = 0
+    return model.learn(steps, callback=callback, progress_bar=progress, reset_num_timesteps=True)
