@@ -1,0 +1,521 @@
+"""``pathrl grade``: grade a submission notebook, or every notebook in a folder.
+
+How one notebook is graded, and why a submission cannot game it:
+
+1. This process loads the unit's questions and computes every reference value *before* the
+   submission runs, so nothing the submission does later (patching modules in its kernel, or even
+   editing files) changes what the answers are compared with.
+2. A worker process (:mod:`pathrl.grading.runner`) runs the notebook in a fresh kernel with time
+   limits per cell and per question, restarts the kernel when a cell hangs or kills it, and asks
+   the kernel, through a probe, what each of the student's functions returns on each case. The
+   kernel's parent is the worker, not this process, and the worker has a hard deadline.
+3. This process reads the returned values (plain JSON, never pickles), compares them with its own
+   references (:func:`pathrl.grading.questions.evaluate`) and writes the results last, over
+   anything the submission may have written to that path. The notebook's own ``check`` cells
+   only print feedback; redefining ``check`` or the grading modules in the kernel changes nothing
+   here.
+
+Every failure mode (invalid JSON, a missing question, a cell that loops or kills the kernel, an
+exception in every cell, megabytes of output) ends in a valid report, with the affected questions
+at 0 and a message saying why.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import re
+import secrets
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import nbformat
+
+from pathrl.grading import markers
+from pathrl.grading import probe as probe_module
+from pathrl.grading.checks import UNITS, questions
+from pathrl.grading.probe import UnsupportedValue, decode, encode
+from pathrl.grading.questions import CaseOutcome, QuestionResult, all_failed, evaluate
+
+#: Default time limits, in seconds: per cell, per question (all its cases), and for the whole run.
+CELL_TIMEOUT = 10.0
+CHECK_TIMEOUT = 10.0
+BUDGET = 45.0
+#: Seconds the worker may overrun its budget (kernel shutdown) before it is killed.
+HARD_MARGIN = 8.0
+#: Larger submissions are not run.
+MAX_NOTEBOOK_BYTES = 20_000_000
+#: Longest message kept per test in the results.
+MAX_OUTPUT_CHARS = 4000
+#: Environment variable that forces the unit (one autograder per exercise on Gradescope).
+UNIT_ENV_VAR = "PATHRL_GRADE_UNIT"
+
+#: The worker, run as a script (it imports no pathrl module, so it starts fast).
+RUNNER = Path(__file__).with_name("runner.py")
+# Read once, when the grader is imported, before any submission runs.
+PROBE_SOURCE = Path(probe_module.__file__).read_text(encoding="utf-8")
+
+#: The cell the worker runs in the kernel per question; it fills in SPEC_PLACEHOLDER.
+SPEC_PLACEHOLDER = "__PATHRL_SPEC_PATH__"
+PROBE_CELL = (
+    "import builtins as _pathrl_b\n"
+    "_pathrl_ns = {{'__name__': '_pathrl_probe', '__file__': '<pathrl-probe>'}}\n"
+    "_pathrl_b.exec(_pathrl_b.compile(_pathrl_b.open({src!r}).read(), '<pathrl-probe>', 'exec'), _pathrl_ns)\n"
+    "_pathrl_ns['run_probe'](globals(), " + SPEC_PLACEHOLDER + ", {out!r})\n"
+    "del _pathrl_ns, _pathrl_b"
+)
+
+
+@dataclass
+class Report:
+    """The grade of one notebook: one result per question, and general messages."""
+
+    notebook: str
+    unit: str | None
+    results: list[QuestionResult] = field(default_factory=list)
+    messages: list[str] = field(default_factory=list)
+    seconds: float = 0.0
+
+    @property
+    def score(self) -> float:
+        return float(sum(r.score for r in self.results))
+
+    @property
+    def max_score(self) -> float:
+        return float(sum(r.max_score for r in self.results))
+
+    def summary(self) -> str:
+        head = f"{self.notebook}: {self.score:.3g} of {self.max_score:g} points"
+        head += f" ({self.unit}, graded in {self.seconds:.1f} s)" if self.unit else ""
+        return "\n".join([head, *self.messages])
+
+    def text(self) -> str:
+        return "\n\n".join([self.summary(), *(r.output for r in self.results)])
+
+
+# ---------------------------------------------------------------- finding the unit
+
+
+def _unit_from_name(name: str) -> str | None:
+    for unit in UNITS:
+        if unit in name:
+            return unit
+    m = re.match(r"^(\d\d)[_\- ]", name)
+    if m:
+        hits = [u for u in UNITS if u.startswith(m.group(1) + "_")]
+        return hits[0] if len(hits) == 1 else None
+    return None
+
+
+def detect_unit(path: Path, nb=None) -> str | None:
+    """The unit: ``$PATHRL_GRADE_UNIT`` if set, else the notebook's metadata, else its file name."""
+    forced = os.environ.get(UNIT_ENV_VAR, "").strip()
+    if forced:
+        if forced not in UNITS:
+            raise ValueError(f"{UNIT_ENV_VAR} must be one of {sorted(UNITS)}, got {forced!r}")
+        return forced
+    unit = markers.notebook_unit(nb) if nb is not None else None
+    return unit if unit in UNITS else _unit_from_name(path.name)
+
+
+def _read_notebook(path: Path):
+    """``(notebook, problem)``: the parsed notebook, or None and a sentence for the student."""
+    try:
+        size = path.stat().st_size
+    except OSError as e:
+        return None, f"The file could not be read ({e.strerror})."
+    if size > MAX_NOTEBOOK_BYTES:
+        return None, (
+            f"The notebook is {size / 1e6:.0f} MB, more than the {MAX_NOTEBOOK_BYTES / 1e6:.0f} MB the grader "
+            "accepts. Clear the outputs (Edit > Clear All Outputs), save, and submit again."
+        )
+    try:
+        text = path.read_text(encoding="utf-8", errors="replace")
+        json.loads(text)
+    except ValueError as e:
+        return None, (
+            f"The file is not a valid notebook: it is not valid JSON ({e}). Save it from Jupyter "
+            "(File > Save, or File > Download) and submit the .ipynb file again."
+        )
+    try:
+        nb = nbformat.reads(text, as_version=4)
+        cells = nb.cells
+        if not isinstance(cells, list) or not all(isinstance(c, dict) and "cell_type" in c for c in cells):
+            raise ValueError("cells must be a list of cells")
+    except Exception as e:
+        return None, (
+            f"The file is JSON but not a Jupyter notebook ({type(e).__name__}: {str(e)[:200]}). "
+            "Submit the .ipynb file that Jupyter saved."
+        )
+    return nb, ""
+
+
+def _clean_copy(nb):
+    """Only code and markdown cells, without outputs: what the worker runs."""
+    cells = []
+    for c in nb.cells:
+        src = markers.cell_source(c)
+        if c.get("cell_type") == "code":
+            cell = nbformat.v4.new_code_cell(src)
+            cell.metadata = {"tags": [t for t in c.get("metadata", {}).get("tags", []) if isinstance(t, str)]}
+        else:
+            cell = nbformat.v4.new_markdown_cell(src if isinstance(src, str) else "")
+        cells.append(cell)
+    return nbformat.v4.new_notebook(cells=cells)
+
+
+# ---------------------------------------------------------------- running the worker
+
+
+def _kernel_env() -> dict:
+    env = dict(os.environ)
+    env.update(PATHRL_QUICK="1", OMP_NUM_THREADS="1", MKL_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1", MPLBACKEND="Agg")
+    env.pop(UNIT_ENV_VAR, None)
+    return env
+
+
+def _read_jsonl(path: Path, limit_bytes: int = 20_000_000) -> list[dict]:
+    out = []
+    try:
+        with open(path, encoding="utf-8", errors="replace") as f:
+            text = f.read(limit_bytes)
+    except OSError:
+        return out
+    for line in text.splitlines():
+        try:
+            rec = json.loads(line)
+        except ValueError:
+            continue
+        if isinstance(rec, dict):
+            out.append(rec)
+    return out
+
+
+def _kill_group(pid) -> None:
+    """Kill a kernel the worker left behind (its own process group), if it is still a kernel."""
+    if not isinstance(pid, int) or pid <= 1:
+        return
+    try:
+        with open(f"/proc/{pid}/cmdline", "rb") as f:
+            if b"ipykernel" not in f.read():
+                return
+        os.killpg(pid, signal.SIGKILL)
+    except (OSError, ProcessLookupError):
+        pass
+
+
+def _run_worker(job_path: Path, budget: float, stderr_path: Path) -> str:
+    """Run the worker; ``""`` when it ended by itself, else what went wrong."""
+    with open(stderr_path, "wb") as err:
+        proc = subprocess.Popen(
+            [sys.executable, str(RUNNER), str(job_path)],
+            stdin=subprocess.DEVNULL,
+            stdout=subprocess.DEVNULL,
+            stderr=err,
+            start_new_session=True,
+            env=_kernel_env(),
+        )
+        try:
+            proc.wait(timeout=budget + HARD_MARGIN)
+        except subprocess.TimeoutExpired:
+            try:
+                os.killpg(proc.pid, signal.SIGKILL)
+            except OSError:
+                pass
+            proc.wait()
+            return "the grading worker overran its time limit and was stopped"
+    return "" if proc.returncode == 0 else f"the grading worker stopped with exit code {proc.returncode}"
+
+
+# ---------------------------------------------------------------- from events to results
+
+
+def _cell_problem(i: int, rec: dict) -> str:
+    status = rec.get("status")
+    if status == "error":
+        return f"cell {i} raised {rec.get('ename', 'an error')}: {rec.get('evalue', '')}".rstrip(": ")
+    if status == "timeout":
+        return f"cell {i} ran past its {rec.get('limit', CELL_TIMEOUT):g} s limit and was stopped (an infinite loop?)"
+    if status == "dead":
+        return f"cell {i} killed the kernel (os._exit, exit() or a crash) and was skipped"
+    if status == "skipped":
+        return f"cell {i} was not run: the notebook had used up the grading time"
+    return ""
+
+
+def _missing_reason(q, cell_index: int | None, cell_events: dict) -> str:
+    if cell_index is None:
+        return (
+            f"No function called {q.function} was found, and no cell answers {q.id}. Was its cell deleted, or "
+            f"the function renamed? Keep the name {q.function} and its arguments."
+        )
+    problem = _cell_problem(cell_index, cell_events.get(cell_index, {}))
+    if problem:
+        return f"{q.function} was not defined when the notebook finished: {problem}."
+    return (
+        f"{q.function} was not defined when the notebook finished, although cell {cell_index} should define it. "
+        "Did a later cell delete or rename it?"
+    )
+
+
+def _outcomes(q, records: dict, case_events: dict, probe_events: list) -> list:
+    skipped = any(e.get("status") == "skipped" for e in probe_events)
+    probe_error = next((e for e in probe_events if e.get("status") == "error"), None)
+    outcomes = []
+    for k in range(len(q.cases)):
+        rec = records.get(k)
+        if rec is not None and rec.get("status") in ("returned", "raised", "timeout"):
+            value = None
+            if rec["status"] == "returned":
+                try:
+                    value = decode(rec.get("value"))
+                except (ValueError, TypeError, KeyError):
+                    value = UnsupportedValue("value", "the grader could not read it")
+            seconds = float(rec.get("seconds", 0.0))
+            outcomes.append(
+                CaseOutcome(rec["status"], value, str(rec.get("error", ""))[:600], bool(rec.get("mutated")), seconds)
+            )
+        elif k in case_events:
+            ev = case_events[k]
+            outcomes.append(CaseOutcome(ev["status"], seconds=float(ev.get("seconds", 0.0))))
+        elif probe_error is not None:
+            why = f"{probe_error.get('ename', '')}: {probe_error.get('evalue', '')}".strip(": ")
+            outcomes.append(
+                CaseOutcome(
+                    "not_run",
+                    error=f"not run: the grader could not call {q.function} in your kernel ({why}). "
+                    "Did the notebook redefine a Python built-in such as open, exec or globals?",
+                )
+            )
+        elif skipped:
+            outcomes.append(CaseOutcome("not_run", error="not run: the notebook had used up the grading time"))
+        else:
+            outcomes.append(CaseOutcome("not_run", error="not run: an earlier case stopped the kernel"))
+    return outcomes
+
+
+def _grade_from_events(qs, expected, events, probe_records, cells, extra_reason: str) -> list[QuestionResult]:
+    cell_events = {e["index"]: e for e in events if e.get("event") == "cell" and isinstance(e.get("index"), int)}
+    answer_cells = markers.question_cells(cells, qs)
+    kernel_failed = next((e for e in events if e.get("event") == "kernel" and e.get("status") == "failed"), None)
+    results = []
+    for q in qs:
+        mine = [r for r in probe_records if r.get("q") == q.id]
+        probe_events = [e for e in events if e.get("event") == "probe" and e.get("q") == q.id]
+        case_events = {
+            e["case"]: e for e in events if e.get("event") == "case" and e.get("q") == q.id and isinstance(e.get("case"), int)
+        }
+        if any(r.get("missing") for r in mine):
+            results.append(all_failed(q, _missing_reason(q, answer_cells.get(q.id), cell_events)))
+            continue
+        bad = next((r for r in mine if r.get("not_callable")), None)
+        if bad is not None:
+            results.append(all_failed(q, f"{q.function} is a {str(bad['not_callable'])[:40]}, not a function."))
+            continue
+        finished = {}
+        for r in mine:
+            k = r.get("case")
+            if isinstance(k, int) and "status" in r and k not in finished:
+                finished[k] = r
+        if not finished and not case_events:
+            if kernel_failed is not None:
+                reason = f"The grader could not start a kernel for your notebook ({kernel_failed.get('error', '')})."
+            elif any(e.get("status") == "skipped" for e in probe_events):
+                reason = "Not graded: the notebook used up the grading time before this question was reached."
+            elif extra_reason:
+                reason = f"Not graded: {extra_reason}."
+            elif probe_events and probe_events[-1].get("status") == "error":
+                e = probe_events[-1]
+                reason = (
+                    f"The grader could not call {q.function} in your kernel ({e.get('ename')}: {e.get('evalue')}). "
+                    "Did the notebook redefine a Python built-in such as open, exec or globals?"
+                )
+            else:
+                reason = "Not graded: the grader got no answer from your kernel for this question."
+            results.append(all_failed(q, reason))
+            continue
+        res = evaluate(q, _outcomes(q, finished, case_events, probe_events), expected[q.id])
+        i = answer_cells.get(q.id)
+        problem = _cell_problem(i, cell_events.get(i, {})) if i is not None else ""
+        if problem and res.score < res.max_score:
+            res.output += f"\nNote: {problem}; the {q.function} graded is the one defined when the notebook finished."
+        results.append(res)
+    return results
+
+
+def _general_messages(events, worker_problem: str) -> list[str]:
+    msgs = []
+    cells = [e for e in events if e.get("event") == "cell"]
+    for e in cells:
+        p = _cell_problem(e.get("index", -1), e)
+        if p and e.get("status") != "error":
+            msgs.append(p[0].upper() + p[1:] + ".")
+    n_err = sum(e.get("status") == "error" for e in cells)
+    if n_err:
+        first = next(e for e in cells if e.get("status") == "error")
+        msgs.append(f"{n_err} cell(s) raised an error when the notebook ran top to bottom; the first: "
+                    f"{_cell_problem(first['index'], first)}.")
+    printed = sum(int(e.get("output_bytes", 0) or 0) for e in events if e.get("event") in ("cell", "probe"))
+    if printed > 1_000_000:
+        msgs.append(f"The notebook printed {printed / 1e6:.1f} MB of output while it was graded; the grader discarded it.")
+    restarts = next((e.get("restarts", 0) for e in events if e.get("event") == "worker" and e.get("status") == "done"), 0)
+    if restarts:
+        msgs.append(f"The kernel was restarted {restarts} time(s); each time, the cells that had run before were run again.")
+    crashed = next((e for e in events if e.get("event") == "worker" and e.get("status") == "crashed"), None)
+    if crashed is not None:
+        msgs.append("The grading worker failed; please tell the course staff. " + str(crashed.get("error", ""))[-300:])
+    if worker_problem:
+        msgs.append(worker_problem[0].upper() + worker_problem[1:] + ".")
+    return msgs
+
+
+# ---------------------------------------------------------------- the public functions
+
+
+def grade_notebook(
+    path,
+    *,
+    cell_timeout: float = CELL_TIMEOUT,
+    check_timeout: float = CHECK_TIMEOUT,
+    budget: float = BUDGET,
+) -> Report:
+    """Grade one submission notebook; never raises for anything the submission contains.
+
+    ``cell_timeout`` limits each cell, ``check_timeout`` all the cases of one question together
+    (shared equally among them), and ``budget`` the whole run of the notebook and the probes.
+    """
+    t0 = time.monotonic()
+    path = Path(path)
+    nb, problem = _read_notebook(path)
+    try:
+        unit = detect_unit(path, nb)
+    except ValueError as e:
+        return Report(path.name, None, [], [str(e)], time.monotonic() - t0)
+    if unit is None:
+        msg = (
+            "The grader could not tell which exercise this is: neither the notebook's metadata nor its file name "
+            f"names one of {sorted(UNITS)}. Submit the exercise notebook under its original name."
+        )
+        return Report(path.name, None, [], [problem or msg] if problem else [msg], time.monotonic() - t0)
+    qs = questions(unit)
+    if nb is None:
+        return Report(path.name, unit, [all_failed(q, problem) for q in qs], [problem], time.monotonic() - t0)
+    expected = {q.id: q.expected() for q in qs}  # before the submission runs
+
+    with tempfile.TemporaryDirectory(prefix="pathrl-grade-") as tmp_name:
+        tmp = Path(tmp_name)
+        (tmp / "work").mkdir()
+        clean = _clean_copy(nb)
+        nb_path = tmp / "submission.ipynb"
+        nb_path.write_text(nbformat.writes(clean), encoding="utf-8")
+        src_path = tmp / "probe_source.py"
+        src_path.write_text(PROBE_SOURCE, encoding="utf-8")
+        out_path = tmp / "probe_out.jsonl"
+        token = secrets.token_hex(8)
+        probes = []
+        for q in qs:
+            cases = [{"args": encode(tuple(c.args)), "kwargs": encode(dict(c.kwargs))} for c in q.cases]
+            spec = {
+                "question": q.id,
+                "function": q.function,
+                "token": token,
+                "case_timeout": float(check_timeout) / len(cases),
+                "cases": cases,
+            }
+            probes.append({"question": q.id, "n_cases": len(cases), "spec": spec, "spec_path": str(tmp / f"spec_{q.id}")})
+        job = {
+            "notebook": str(nb_path),
+            "workdir": str(tmp / "work"),
+            "events": str(tmp / "events.jsonl"),
+            "probe_out": str(out_path),
+            "probe_cell": PROBE_CELL.format(src=str(src_path), out=str(out_path)),
+            "probes": probes,
+            "cell_timeout": float(cell_timeout),
+            "check_timeout": float(check_timeout),
+            "budget": float(budget),
+            "env": _kernel_env(),
+        }
+        job_path = tmp / "job.json"
+        job_path.write_text(json.dumps(job), encoding="utf-8")
+        worker_problem = _run_worker(job_path, budget, tmp / "worker_stderr.txt")
+        events = _read_jsonl(tmp / "events.jsonl")
+        records = [r for r in _read_jsonl(out_path) if r.get("token") == token]
+        for e in events:
+            if e.get("event") == "kernel":
+                _kill_group(e.get("pid"))
+    results = _grade_from_events(qs, expected, events, records, nb.cells, worker_problem)
+    messages = _general_messages(events, worker_problem)
+    return Report(path.name, unit, results, messages, time.monotonic() - t0)
+
+
+def find_notebooks(folder) -> list[Path]:
+    """The ``.ipynb`` files under ``folder``, without Jupyter's checkpoints, sorted."""
+    return sorted(p for p in Path(folder).rglob("*.ipynb") if ".ipynb_checkpoints" not in p.parts)
+
+
+def grade_folder(folder, **limits) -> list[Report]:
+    """Grade every notebook in ``folder`` (one after another, with a progress bar)."""
+    from tqdm.auto import tqdm
+
+    notebooks = find_notebooks(folder)
+    return [grade_notebook(p, **limits) for p in tqdm(notebooks, desc="grading", unit="notebook", disable=len(notebooks) < 2)]
+
+
+def write_gradebook(reports: list[Report], path) -> Path:
+    """A CSV with one row per notebook: its unit, the points per question, the total, the time."""
+    ids = []
+    for r in reports:
+        for res in r.results:
+            if res.question.id not in ids:
+                ids.append(res.question.id)
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with open(path, "w", newline="", encoding="utf-8") as f:
+        w = csv.writer(f)
+        w.writerow(["notebook", "unit", *ids, "score", "max_score", "seconds", "messages"])
+        for r in reports:
+            by_id = {res.question.id: f"{res.score:.4g}" for res in r.results}
+            w.writerow(
+                [r.notebook, r.unit or "", *(by_id.get(i, "") for i in ids), f"{r.score:.4g}", f"{r.max_score:g}",
+                 f"{r.seconds:.1f}", " | ".join(r.messages)[:1000]]
+            )
+    return path
+
+
+def grade_command(submission, results=None, gradebook=None) -> int:
+    """``pathrl grade SUBMISSION [--results results.json] [--gradebook grades.csv]``.
+
+    A notebook: grade it, print the report, write Gradescope's results.json if asked. A folder:
+    grade every notebook in it, write the CSV gradebook (default ``<folder>/gradebook.csv``) and,
+    if asked, one results.json for the whole folder (what Gradescope's submission folder needs).
+    Returns 0 when it graded (whatever the score), 2 when the submission does not exist.
+    """
+    from pathrl.grading.gradescope import results_json, write_results
+
+    sub = Path(submission)
+    if not sub.exists():
+        print(f"pathrl grade: {sub} does not exist", file=sys.stderr)
+        if results:
+            write_results(results_json([], missing=f"No submission was found at {sub}."), results)
+        return 2
+    if sub.is_dir():
+        reports = grade_folder(sub)
+        book = write_gradebook(reports, gradebook or sub / "gradebook.csv")
+        for r in reports:
+            print(r.summary())
+        print(f"gradebook: {book}")
+    else:
+        reports = [grade_notebook(sub)]
+        print(reports[0].text())
+        if gradebook:
+            write_gradebook(reports, gradebook)
+    if results:
+        missing = "" if reports else f"No notebook (.ipynb) was found in {sub}."
+        print(f"results: {write_results(results_json(reports, missing=missing), results)}")
+    return 0

@@ -1,0 +1,272 @@
+"""The grading worker: runs a submission in a fresh kernel, then probes its functions.
+
+``python .../pathrl/grading/runner.py JOB.json`` is started by :mod:`pathrl.grading.grader` as a
+separate process, so that nothing the submission does to its kernel (or to the kernel's parent)
+can take the grader down. The worker:
+
+1. starts a fresh IPython kernel (always the grader's own Python, whatever the notebook's
+   kernelspec says) in an empty working folder;
+2. runs the code cells in order, each with a time limit. A cell that raises is recorded and the
+   run goes on. A cell that times out or kills the kernel is recorded and skipped: the worker
+   starts a new kernel and replays the cells that ran before it;
+3. for each question, runs the probe (:mod:`pathrl.grading.probe`) in the kernel as its own cell,
+   with the question's time limit. The probe writes one JSON line per case. If a case hangs or
+   kills the kernel, the worker restarts, replays, and goes on from the next case;
+4. stops starting new work when the job's overall budget is spent.
+
+Outputs are counted and dropped (only error names and messages are kept), so a submission that
+prints megabytes costs bandwidth, not memory. The worker writes its events as JSON lines; it never
+scores anything: the grader compares the probe's values with its own references.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import sys
+import time
+import traceback
+
+# Run as a script (see grader._run_worker): its folder must not shadow other modules, and it
+# imports nothing from pathrl, so a worker starts in half a second.
+if sys.path and os.path.abspath(sys.path[0]) == os.path.dirname(os.path.abspath(__file__)):
+    del sys.path[0]
+# jsonschema (under nbformat) imports rfc3987_syntax if present, which builds a grammar at import
+# and took 3 s per worker here; nbformat never checks the "iri" format it serves.
+sys.modules.setdefault("rfc3987_syntax", None)
+
+import nbformat  # noqa: E402
+from nbclient import NotebookClient  # noqa: E402
+from nbclient.exceptions import CellTimeoutError, DeadKernelError  # noqa: E402
+
+#: Seconds a probe cell may run beyond the question's own time limit before it is killed.
+PROBE_SLACK = 2.0
+#: What the probe cell's text has in place of its spec file's path (see pathrl.grading.grader).
+SPEC_PLACEHOLDER = "__PATHRL_SPEC_PATH__"
+#: Characters kept of an error message.
+MAX_ERROR_CHARS = 400
+
+
+class _Client(NotebookClient):
+    """An nbclient client that keeps error outputs only, and counts the bytes of the others."""
+
+    def __init__(self, nb, **kw):
+        super().__init__(nb, **kw)
+        self.output_bytes = 0
+
+    def output(self, outs, msg, display_id, cell_index):
+        content = msg.get("content", {})
+        if msg.get("msg_type") == "error":
+            outs.append(
+                nbformat.v4.new_output(
+                    "error",
+                    ename=str(content.get("ename", ""))[:100],
+                    evalue=str(content.get("evalue", ""))[:MAX_ERROR_CHARS],
+                    traceback=[],
+                )
+            )
+            return None
+        try:
+            if "text" in content:
+                self.output_bytes += len(content["text"])
+            for v in content.get("data", {}).values():
+                self.output_bytes += len(v) if isinstance(v, str) else len(json.dumps(v))
+        except Exception:
+            pass
+        return None
+
+    def clear_output(self, outs, msg, cell_index):
+        return None
+
+
+class Session:
+    """One kernel at a time, restartable, running cells and probe code with time limits."""
+
+    def __init__(self, job: dict, emit):
+        self.job = job
+        self.emit = emit
+        self.t0 = time.monotonic()
+        self.budget = float(job["budget"])
+        self.nb = nbformat.read(job["notebook"], as_version=4)
+        self.client: _Client | None = None
+        self.restarts = 0
+
+    def remaining(self) -> float:
+        return self.budget - (time.monotonic() - self.t0)
+
+    def start(self) -> bool:
+        self.stop()
+        self.client = _Client(
+            self.nb,
+            kernel_name="python3",
+            timeout=1,
+            allow_errors=True,
+            interrupt_on_timeout=False,
+            shutdown_kernel="immediate",
+            startup_timeout=int(max(10, min(60, self.remaining()))),
+            iopub_timeout=2,
+            record_timing=False,
+        )
+        try:
+            self.client.create_kernel_manager()
+            self.client.start_new_kernel(cwd=self.job["workdir"], env=self.job["env"])
+            self.client.start_new_kernel_client()
+        except Exception as e:
+            self.emit({"event": "kernel", "status": "failed", "error": f"{type(e).__name__}: {e}"[:MAX_ERROR_CHARS]})
+            self.stop()
+            return False
+        pid = getattr(getattr(self.client.km, "provisioner", None), "pid", None)
+        self.emit({"event": "kernel", "status": "started", "pid": pid})
+        return True
+
+    def stop(self) -> None:
+        if self.client is None:
+            return
+        try:
+            if self.client.km is not None:
+                self.client._cleanup_kernel()
+        except Exception:
+            pass
+        self.client = None
+
+    def run(self, index: int, timeout: float) -> dict:
+        """Run code cell ``index`` of the notebook; returns its status record."""
+        cell = self.nb.cells[index]
+        self.client.timeout = max(1, int(round(timeout)))
+        before = self.client.output_bytes
+        t = time.monotonic()
+        status, ename, evalue = "ok", "", ""
+        try:
+            self.client.execute_cell(cell, index, store_history=True)
+            errors = [o for o in cell.get("outputs", []) if o.get("output_type") == "error"]
+            if errors:
+                status, ename, evalue = "error", errors[-1].get("ename", ""), errors[-1].get("evalue", "")
+        except CellTimeoutError:
+            status = "timeout"
+        except DeadKernelError:
+            status = "dead"
+        except Exception as e:  # a broken channel counts as a dead kernel
+            status, ename, evalue = "dead", type(e).__name__, str(e)[:MAX_ERROR_CHARS]
+        cell.outputs = []
+        return {
+            "status": status,
+            "ename": ename,
+            "evalue": evalue,
+            "seconds": round(time.monotonic() - t, 3),
+            "output_bytes": self.client.output_bytes - before if self.client else 0,
+            "limit": self.client.timeout if self.client else timeout,
+        }
+
+    def restart_and_replay(self, good: list[int]) -> bool:
+        """A new kernel, with the cells in ``good`` run again (quietly) to rebuild the state."""
+        self.restarts += 1
+        if not self.start():
+            return False
+        for i in good:
+            if self.remaining() <= 1:
+                return False
+            rec = self.run(i, min(float(self.job["cell_timeout"]), self.remaining()))
+            if rec["status"] in ("timeout", "dead"):
+                self.emit({"event": "replay", "index": i, **rec})
+                if not self.start():
+                    return False
+        return True
+
+
+def _probe_records(path: str, token: str, qid: str) -> dict[int, dict]:
+    """Case index -> last record about it ("started" or finished) from the probe's output."""
+    out: dict[int, dict] = {}
+    try:
+        with open(path, encoding="utf-8", errors="replace") as f:
+            for line in f:
+                try:
+                    rec = json.loads(line)
+                except ValueError:
+                    continue
+                if isinstance(rec, dict) and rec.get("token") == token and rec.get("q") == qid:
+                    k = rec.get("case")
+                    if isinstance(k, int) and (k not in out or "status" not in out[k]):
+                        out[k] = rec
+    except OSError:
+        pass
+    return out
+
+
+def run_job(job: dict) -> None:
+    events = open(job["events"], "a", encoding="utf-8")
+
+    def emit(rec: dict) -> None:
+        events.write(json.dumps(rec) + "\n")
+        events.flush()
+
+    session = Session(job, emit)
+    emit({"event": "worker", "status": "started"})
+    if not session.start():
+        emit({"event": "worker", "status": "done"})
+        return
+    good: list[int] = []
+    alive = True
+    for i, cell in enumerate(session.nb.cells):
+        if cell.cell_type != "code" or not cell.source.strip():
+            continue
+        if not alive or session.remaining() <= 1:
+            emit({"event": "cell", "index": i, "status": "skipped"})
+            continue
+        rec = session.run(i, min(float(job["cell_timeout"]), session.remaining()))
+        emit({"event": "cell", "index": i, **rec})
+        if rec["status"] in ("timeout", "dead"):
+            alive = session.restart_and_replay(good)
+        else:
+            good.append(i)
+
+    probe_cell_index = len(session.nb.cells)
+    session.nb.cells.append(nbformat.v4.new_code_cell(""))
+    probes = job["probes"]
+    for p_index, probe in enumerate(probes):
+        qid, n, token = probe["question"], int(probe["n_cases"]), probe["spec"]["token"]
+        q_deadline = time.monotonic() + float(job["check_timeout"]) + PROBE_SLACK
+        start = 0
+        while start < n:
+            left = min(q_deadline - time.monotonic(), session.remaining())
+            if not alive or left <= 0.5:
+                emit({"event": "probe", "q": qid, "status": "skipped", "start": start})
+                break
+            spec = dict(probe["spec"], start=start, cases=probe["spec"]["cases"][start:])
+            spec_path = f"{probe['spec_path']}.{start}"
+            with open(spec_path, "w", encoding="utf-8") as f:
+                json.dump(spec, f)
+            session.nb.cells[probe_cell_index].source = job["probe_cell"].replace(SPEC_PLACEHOLDER, repr(spec_path))
+            rec = session.run(probe_cell_index, left)
+            emit({"event": "probe", "q": qid, "start": start, **rec})
+            if rec["status"] not in ("timeout", "dead"):
+                break
+            # the case that was running when the kernel hung or died: the first without a result
+            done = _probe_records(job["probe_out"], token, qid)
+            k = start
+            while k < n and "status" in done.get(k, {}):
+                k += 1
+            status = "timeout" if rec["status"] == "timeout" else "crashed"
+            emit({"event": "case", "q": qid, "case": k, "status": status, "seconds": rec["seconds"]})
+            start = k + 1
+            if start < n or p_index + 1 < len(probes):
+                alive = session.restart_and_replay(good)
+    session.stop()
+    emit({"event": "worker", "status": "done", "restarts": session.restarts})
+    events.close()
+
+
+def main(argv=None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    with open(argv[0], encoding="utf-8") as f:
+        job = json.load(f)
+    try:
+        run_job(job)
+    except Exception:
+        with open(job["events"], "a", encoding="utf-8") as f:
+            f.write(json.dumps({"event": "worker", "status": "crashed", "error": traceback.format_exc()[-2000:]}) + "\n")
+        return 1
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
