@@ -1,0 +1,72 @@
+"""Coverage of the LQR-RRT's 1e5 transitions for 11 seeds, beside the random-action baselines
+and the figures of Table 2 of the PPS paper, as a markdown table.
+
+Run: OMP_NUM_THREADS=1 .venv/bin/python benchmarks/coverage.py [--steps 100000] [--seeds 11] [--jobs 1]
+
+Target (issue 3): coverage >= 79.3% (the paper's PPS) for at least 10 of the 11 seeds. Coverage is
+the percent of non-empty bins of floor(sqrt(N / 5)) per dimension (141 x 141 for N = 1e5) over
+the state box; for the RRT it counts the states reached (the next states of the transitions),
+for the baselines the states the agent acted in (100-step episodes, starts included).
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+
+from pathrl.analysis.coverage import coverage, n_bins
+from pathrl.planning.random_exploration import random_action_states
+from pathrl.planning.rrt import grow_lqr_rrt
+
+PAPER_PPS = 79.3
+PAPER = {"PPS (RRT)": "79.3", "D-RL, no exploring starts": "15.5-20.8 (DDPG, SAC, PPO)",
+         "D-RL, exploring starts": "59.0-61.0 (DDPG, PPO, SAC)"}
+
+
+def one_seed(steps: int, seed: int) -> tuple[float, float, float, float]:
+    t0 = time.perf_counter()
+    rrt = coverage(grow_lqr_rrt(steps, seed=seed).next_states)
+    secs = time.perf_counter() - t0
+    rand = coverage(random_action_states(steps, seed=seed))
+    es = coverage(random_action_states(steps, seed=seed, exploring_starts=True))
+    return rrt, rand, es, secs
+
+
+def main(argv=None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--steps", type=int, default=100_000)
+    ap.add_argument("--seeds", type=int, default=11)
+    ap.add_argument("--jobs", type=int, default=1, help="parallel processes (the machine is shared)")
+    args = ap.parse_args(argv)
+    seeds = list(range(args.seeds))
+    if args.jobs > 1:
+        from joblib import Parallel, delayed
+
+        rows = Parallel(n_jobs=args.jobs)(delayed(one_seed)(args.steps, s) for s in seeds)
+    else:
+        rows = [one_seed(args.steps, s) for s in seeds]
+    R = np.array(rows)
+    b = n_bins(args.steps)
+    print(f"Coverage (% of non-empty bins, {b} x {b}) after {args.steps} env steps, seeds 0-{seeds[-1]}\n")
+    print("| seed | LQR-RRT | random actions from (0, 0) | random, exploring starts | RRT seconds |")
+    print("| ---: | ---: | ---: | ---: | ---: |")
+    for s, (rrt, rand, es, secs) in zip(seeds, rows):
+        print(f"| {s} | {rrt:.2f} | {rand:.2f} | {es:.2f} | {secs:.1f} |")
+    print()
+    print("| method | ours: mean (min-max) | PPS paper, Table 2 |")
+    print("| --- | --- | --- |")
+    labels = [("LQR-RRT (PPS)", "PPS (RRT)"), ("uniform random actions from (0, 0)", "D-RL, no exploring starts"),
+              ("uniform random actions, exploring starts", "D-RL, exploring starts")]
+    for j, (ours, paper) in enumerate(labels):
+        col = R[:, j]
+        print(f"| {ours} | {col.mean():.1f} ({col.min():.1f}-{col.max():.1f}) | {paper}: {PAPER[paper]} |")
+    hits = int(np.sum(R[:, 0] >= PAPER_PPS))
+    need = len(seeds) - 1
+    print(f"\nLQR-RRT seeds with coverage >= {PAPER_PPS}%: {hits} of {len(seeds)} "
+          f"(target >= {need}): {'met' if hits >= need else 'NOT met'}")
+
+
+if __name__ == "__main__":
+    main()
