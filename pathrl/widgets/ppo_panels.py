@@ -1,0 +1,166 @@
+"""Panels of notebook 03 (PPO-clip and DDPG): the clipped surrogate objective against the
+probability ratio, DDPG's soft target update, and the reward curves of PPO and DDPG side by side.
+
+Each ``*_panel`` is a thin :func:`pathrl.widgets.panel` over a plain function here that returns a
+result with numbers and a matplotlib figure; the tests call the plain functions. The formulas
+themselves live in :mod:`pathrl.rl.objectives`; this module only evaluates and draws them.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from matplotlib.figure import Figure
+
+from pathrl._checks import check_int, check_real
+from pathrl.rl.objectives import ppo_clip_objective, soft_update
+from pathrl.widgets import panel
+from pathrl.widgets.bellman_panels import show
+
+
+# ----------------------------------------------------------------------------- PPO-clip, Eqs. 15-17
+@dataclass
+class ClipResult:
+    """Eq. 16 per sample at ``epsilon`` for ``A = +advantage`` and ``A = -advantage``:
+    ``values[(sign, r)]`` at the probe ratios, and where each objective stops depending on the
+    ratio (``flat_above`` for A > 0, ``flat_below`` for A < 0)."""
+
+    epsilon: float
+    advantage: float
+    values: dict
+    flat_above: float
+    flat_below: float
+    figure: Figure
+
+    def summary(self) -> str:
+        return (f"epsilon = {self.epsilon:.2f}: for A > 0 the objective is flat (zero gradient) for r > "
+                f"{self.flat_above:.2f}; for A < 0 for r < {self.flat_below:.2f}")
+
+
+def clip_objective(epsilon: float = 0.2, advantage: float = 1.0, r_max: float = 2.0,
+                   probes=(0.5, 1.0, 1.5)) -> ClipResult:
+    """Eq. 16 of the path-following paper, ``min(r A, clip(r, 1 - eps, 1 + eps) A)``, against the
+    ratio ``r`` of Eq. 17 for a positive and a negative advantage (the two panels of Schulman et
+    al.'s Figure 1), beside the unclipped surrogate ``r A`` of Eq. 15's policy-gradient objective.
+
+    ``epsilon`` is in [0, 1), ``advantage`` > 0 is the size of ``|A|``, ratios run over [0, ``r_max``].
+    """
+    eps = check_real("epsilon", epsilon, low=0.0, high=1.0, high_open=True)
+    adv = check_real("advantage", advantage, low=0.0, low_open=True)
+    r_max = check_real("r_max", r_max, low=1.0 + eps, low_open=True)
+    r = np.linspace(0.0, r_max, 401)
+    fig = Figure(figsize=(10, 3.6), layout="constrained")
+    axes = fig.subplots(1, 2, sharey=True)
+    values = {}
+    for ax, sign in zip(axes, (+1, -1)):
+        a = sign * adv
+        obj = ppo_clip_objective(r, a, eps)
+        ax.axvspan(1 - eps, 1 + eps, color="tab:blue", alpha=0.08, label=r"$[1-\epsilon, 1+\epsilon]$")
+        ax.plot(r, r * a, color="0.5", ls="--", lw=1, label=r"unclipped $r A$")
+        ax.plot(r, obj, color="tab:red", lw=2.2, label=r"$L^{CLIP}$ (Eq. 16)")
+        flat = r > 1 + eps if sign > 0 else r < 1 - eps
+        ax.plot(r[flat], obj[flat], color="k", lw=3, alpha=0.35, label="flat: no gradient")
+        ax.plot([1.0], [a], "o", color="tab:red", mec="k")
+        ax.axhline(0, color="k", lw=0.5)
+        ax.axvline(1, color="k", lw=0.5, ls=":")
+        ax.set(xlabel=r"probability ratio $r_t = \pi_\theta / \pi_{\theta_{old}}$ (Eq. 17)",
+               title=f"A = {a:+g}: {'raise' if sign > 0 else 'lower'} this action's probability")
+        ax.legend(fontsize=7, loc="upper left" if sign > 0 else "lower left")
+        for p in probes:
+            values[(sign, float(p))] = float(ppo_clip_objective(p, a, eps))
+    axes[0].set_ylabel(r"per-sample objective")
+    return ClipResult(eps, adv, values, 1.0 + eps, 1.0 - eps, fig)
+
+
+def clip_panel(epsilon: float = 0.2):
+    """An epsilon slider over :func:`clip_objective`."""
+    import ipywidgets as w
+
+    slider = w.FloatSlider(value=epsilon, min=0.0, max=0.6, step=0.01, readout_format=".2f",
+                           continuous_update=False, description="epsilon")
+    return panel(lambda epsilon: show(clip_objective(epsilon)), epsilon=slider)
+
+
+# ----------------------------------------------------------------------------- DDPG's soft update
+def online_trace(steps: int, period: int = 200) -> np.ndarray:
+    """A stand-in for one online (learned) network parameter over ``steps`` gradient steps: a level
+    that jumps every ``period`` steps, plus a fast wiggle. Deterministic, so the figures repeat."""
+    steps = check_int("steps", steps, low=1)
+    period = check_int("period", period, low=1)
+    t = np.arange(steps)
+    level = np.where((t // period) % 2 == 0, 1.0, -0.5)
+    return level + 0.15 * np.sin(2 * np.pi * t / 17.0)
+
+
+@dataclass
+class SoftUpdateResult:
+    """The target parameter after soft updates at ``tau`` (Lillicrap et al., 2016, Algorithm 1)
+    following :func:`online_trace`; ``lag_63``/``lag_95``: steps for the target to cover 63% /
+    95% of a jump of the online parameter, ``ln(1 - f) / ln(1 - tau)``."""
+
+    tau: float
+    online: np.ndarray
+    target: np.ndarray
+    lag_63: float
+    lag_95: float
+    figure: Figure
+
+    def summary(self) -> str:
+        return (f"tau = {self.tau:g}: the target covers 63% of a jump in {self.lag_63:.0f} steps "
+                f"(about 1/tau) and 95% in {self.lag_95:.0f}")
+
+
+def soft_update_plot(tau: float = 0.005, steps: int = 800, period: int = 200) -> SoftUpdateResult:
+    """Run ``theta' <- tau theta + (1 - tau) theta'`` (:func:`pathrl.rl.objectives.soft_update`)
+    once per step on a parameter that jumps every ``period`` steps, and draw both. ``tau`` in (0, 1]."""
+    tau = check_real("tau", tau, low=0.0, high=1.0, low_open=True)
+    online = online_trace(steps, period)
+    target = np.empty_like(online)
+    theta_t = online[0]
+    for k, theta in enumerate(online):
+        theta_t = float(soft_update(theta_t, theta, tau))
+        target[k] = theta_t
+
+    def lag(f):
+        return 1.0 if tau == 1.0 else math.log(1.0 - f) / math.log(1.0 - tau)
+
+    fig = Figure(figsize=(8, 3.2), layout="constrained")
+    ax = fig.subplots()
+    ax.plot(online, color="0.6", lw=1, label=r"online parameter $\theta$ (updated by gradient steps)")
+    ax.plot(target, color="tab:red", lw=2, label=rf"target $\theta'$, soft update $\tau$ = {tau:g}")
+    ax.set(xlabel="gradient step", ylabel="parameter value",
+           title=r"DDPG's target network: $\theta' \leftarrow \tau\theta + (1-\tau)\theta'$")
+    ax.set_ylim(-0.9, 1.75)
+    ax.legend(fontsize=8, loc="upper center", ncols=2)
+    return SoftUpdateResult(tau, online, target, lag(0.63), lag(0.95), fig)
+
+
+def soft_update_panel(tau: float = 0.005):
+    """A log-scale tau slider over :func:`soft_update_plot`."""
+    import ipywidgets as w
+
+    slider = w.FloatLogSlider(value=tau, base=10, min=-3.5, max=0, step=0.1, readout_format=".4f",
+                              continuous_update=False, description="tau")
+    return panel(lambda tau: show(soft_update_plot(tau)), tau=slider)
+
+
+# ----------------------------------------------------------------------------- reward curves
+def reward_curves_figure(panels: dict, warmup_epochs: int | None = None, lookahead: float | None = None,
+                         title: str = "average reward per step of the episodes in each epoch") -> Figure:
+    """Fig. 3 of the path-following paper, one panel per entry of ``panels``
+    (``{panel title: {label: array (n_seeds, n_epochs)}}``), side by side with a shared y axis,
+    drawn by :func:`pathrl.analysis.path_metrics.plot_reward_curves` (with the ``10 + pi`` peak)."""
+    from pathrl.analysis.path_metrics import plot_reward_curves
+
+    if not isinstance(panels, dict) or not panels:
+        raise ValueError("panels must be a non-empty dict {title: {label: curves}}")
+    fig = Figure(figsize=(5.5 * len(panels), 4.0), layout="constrained")
+    axes = np.atleast_1d(fig.subplots(1, len(panels), sharey=True))
+    for ax, (name, curves) in zip(axes, panels.items()):
+        plot_reward_curves(curves, warmup_epochs, lookahead, ax=ax, title=name)
+    for ax in axes[1:]:
+        ax.set_ylabel("")
+    fig.suptitle(title, fontsize=10)
+    return fig

@@ -1,0 +1,116 @@
+"""Tests of the plain functions behind notebook 03's panels (pathrl.widgets.ppo_panels) and of
+the committed-results loader they read (pathrl.experiments.saved_runs)."""
+
+import numpy as np
+import pytest
+from matplotlib.figure import Figure
+
+from pathrl.experiments.runner import save_result
+from pathrl.experiments.saved_runs import find_classical, find_runs
+from pathrl.widgets import ppo_panels as pp
+
+
+def test_clip_objective_values_and_flat_regions():
+    res = pp.clip_objective(0.2)
+    # A = +1: r A below 1 + eps, then capped at 1.2; A = -1: capped at -0.8 below 1 - eps, then r A
+    assert res.values[(1, 0.5)] == pytest.approx(0.5)
+    assert res.values[(1, 1.5)] == pytest.approx(1.2)
+    assert res.values[(-1, 0.5)] == pytest.approx(-0.8)
+    assert res.values[(-1, 1.5)] == pytest.approx(-1.5)
+    assert (res.flat_above, res.flat_below) == (pytest.approx(1.2), pytest.approx(0.8))
+    assert "r > 1.20" in res.summary() and "r < 0.80" in res.summary()
+    assert isinstance(res.figure, Figure) and len(res.figure.axes) == 2
+    # the red curve drawn in each panel is Eq. 16, and flat exactly where the summary says
+    for ax, sign in zip(res.figure.axes, (1, -1)):
+        line = next(ln for ln in ax.get_lines() if "CLIP" in ln.get_label())
+        r, y = line.get_data()
+        np.testing.assert_allclose(y, np.minimum(r * sign, np.clip(r, 0.8, 1.2) * sign))
+        flat = r > 1.2 if sign > 0 else r < 0.8
+        assert np.ptp(y[flat]) == pytest.approx(0.0) and np.ptp(y[~flat]) > 1.0
+
+
+def test_clip_objective_epsilon_and_advantage_scale():
+    wide = pp.clip_objective(0.5, advantage=2.0)
+    assert wide.values[(1, 1.5)] == pytest.approx(3.0)  # inside [0.5, 1.5]: r A = 1.5 * 2
+    assert wide.values[(-1, 0.5)] == pytest.approx(-1.0)  # 0.5 * -2, at the edge
+    none = pp.clip_objective(0.0)
+    assert none.values[(1, 1.5)] == pytest.approx(1.0) and none.values[(1, 0.5)] == pytest.approx(0.5)
+
+
+@pytest.mark.parametrize("kwargs, name", [(dict(epsilon=1.0), "epsilon"), (dict(epsilon=-0.1), "epsilon"),
+                                          (dict(advantage=0.0), "advantage"), (dict(r_max=1.1), "r_max")])
+def test_clip_objective_bad_input(kwargs, name):
+    with pytest.raises(ValueError, match=name):
+        pp.clip_objective(**kwargs)
+
+
+def test_soft_update_plot_follows_the_recursion():
+    tau = 0.05
+    res = pp.soft_update_plot(tau, steps=400, period=200)
+    on, tg = res.online, res.target
+    assert on.shape == tg.shape == (400,)
+    np.testing.assert_allclose(tg[1:], tau * on[1:] + (1 - tau) * tg[:-1])
+    assert tg[0] == pytest.approx(on[0])
+    # after the jump at step 200 (from about 1 to about -0.5) the target lags, then arrives
+    assert tg[205] > -0.2 and tg[399] < -0.4
+    assert res.lag_63 == pytest.approx(np.log(0.37) / np.log(0.95)) and 1 / tau * 0.9 < res.lag_63 < 1 / tau
+    assert res.lag_95 > res.lag_63
+    copy = pp.soft_update_plot(1.0, steps=50)
+    np.testing.assert_allclose(copy.target, copy.online)
+    assert copy.lag_63 == 1.0
+    with pytest.raises(ValueError, match="tau"):
+        pp.soft_update_plot(0.0)
+    with pytest.raises(ValueError, match="steps"):
+        pp.online_trace(0)
+
+
+def test_online_trace_jumps_every_period():
+    x = pp.online_trace(600, period=200)
+    levels = [np.mean(x[a:a + 200]) for a in (0, 200, 400)]
+    assert levels[0] > 0.8 and levels[1] < -0.3 and levels[2] > 0.8
+
+
+def test_reward_curves_figure_one_panel_per_entry():
+    curves = {"PPO": {"with curriculum": np.ones((2, 5))}, "DDPG": {"with curriculum": np.zeros((1, 5))}}
+    fig = pp.reward_curves_figure(curves, warmup_epochs=3, lookahead=0.3)
+    assert isinstance(fig, Figure) and len(fig.axes) == 2
+    assert [ax.get_title() for ax in fig.axes] == ["PPO", "DDPG"]
+    means = [ax.get_lines()[0].get_ydata() for ax in fig.axes]
+    np.testing.assert_allclose(means[0], 1.0)
+    np.testing.assert_allclose(means[1], 0.0)
+    with pytest.raises(ValueError, match="panels"):
+        pp.reward_curves_figure({})
+
+
+def test_panels_build_headless():
+    assert pp.clip_panel(0.3).kwargs == {"epsilon": 0.3}
+    assert pp.soft_update_panel(0.01).kwargs["tau"] == pytest.approx(0.01)
+
+
+def _fake_run(algo, env, curriculum, seed, steps):
+    return dict(algo=algo, env=env, curriculum=curriculum, seed=seed, train_steps=steps,
+                epoch_reward_per_step=np.full(3, float(seed)))
+
+
+def test_find_runs_picks_the_largest_budget_sorted_by_seed(tmp_path):
+    for seed in (1, 0):
+        save_result(tmp_path, f"ddpg-full-{seed}", _fake_run("ddpg", "path", True, seed, 40_000))
+        save_result(tmp_path, f"ddpg-quick-{seed}", _fake_run("ddpg", "path", True, seed, 2_500))
+    save_result(tmp_path, "ddpg-nocurr", _fake_run("ddpg", "path", False, 0, 40_000))
+    save_result(tmp_path, "ppo", _fake_run("ppo", "path", True, 0, 40_000))
+    runs = find_runs("ddpg", "path", True, tmp_path)
+    assert [r["seed"] for r in runs] == [0, 1] and all(r["train_steps"] == 40_000 for r in runs)
+    np.testing.assert_array_equal(runs[1]["epoch_reward_per_step"], [1.0, 1.0, 1.0])
+    assert len(find_runs("ddpg", "path", False, tmp_path)) == 1
+    assert find_runs("sac", "path", True, tmp_path) == []
+    assert find_runs("ppo", "path", True, tmp_path / "missing") == []
+
+
+def test_find_classical_picks_the_most_episodes(tmp_path):
+    for name, n in (("small", 3), ("big", 20)):
+        save_result(tmp_path, name, dict(env="path", tracker="PurePursuit", metrics_random={"n_episodes": n},
+                                         metrics_star={"n_episodes": 2}, traj_random_0=np.zeros((2, 3))))
+    save_result(tmp_path, "run", _fake_run("ppo", "path", True, 0, 10))
+    got = find_classical("path", tmp_path)
+    assert got["metrics_random"]["n_episodes"] == 20 and got["traj_random_0"].shape == (2, 3)
+    assert find_classical("pid", tmp_path) is None
