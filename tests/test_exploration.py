@@ -1,0 +1,199 @@
+"""The PPS reproduction: Figure 3's protocol, the callbacks, the jobs, the quick CLI run, and a
+runner killed mid-way and resumed."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from pathrl.analysis.evaluation import (
+    evaluate_episode,
+    evaluation_schedule,
+    goal_reached,
+    return_boxplot,
+    summarize_run,
+)
+from pathrl.envs.double_integrator import DoubleIntegratorEnv
+from pathrl.envs.rewards import G1, G2
+from pathrl.experiments.exploration import _check_resumable, _grid_points, make_jobs, method_label
+from pathrl.experiments.runner import Job, load_result
+from pathrl.rl.agents import make_agent
+from pathrl.rl.callbacks import EpisodeEvaluator, StateRecorder
+
+ROOT = Path(__file__).resolve().parents[1]
+PYTHON = sys.executable
+
+
+class ConstantPolicy:
+    def __init__(self, a):
+        self.a = np.array([a], dtype=np.float32)
+
+    def predict(self, obs, deterministic=True):
+        return self.a, None
+
+
+# ------------------------------------------------------------------------------ Figure 3 protocol
+def test_schedule_is_last_ten_episodes_ten_apart():
+    assert evaluation_schedule(1000) == list(range(910, 1001, 10))
+    assert evaluation_schedule(30) == list(range(3, 31, 3))  # quick mode: spacing shrinks
+    assert evaluation_schedule(4) == [1, 2, 3, 4]
+    with pytest.raises(ValueError, match="total_episodes"):
+        evaluation_schedule(0)
+
+
+def test_goal_reached():
+    assert goal_reached(G2) == "G2" and goal_reached(G1) == "G1"
+    assert goal_reached((6.3, 0.2)) == "G2"
+    assert goal_reached((0.0, 0.0)) == "none" and goal_reached((6.0, 1.0)) == "none"
+    with pytest.raises(ValueError, match="radius"):
+        goal_reached(G2, radius=0.0)
+
+
+def test_evaluate_episode_is_the_env_rollout_from_the_origin():
+    env = DoubleIntegratorEnv()
+    env.reset()
+    expected = sum(env.step(np.array([0.3]))[1] for _ in range(100))
+    result = evaluate_episode(ConstantPolicy(0.3))
+    assert result["return"] == pytest.approx(expected)
+    assert result["final_state"] == pytest.approx(env.state.tolist())
+    assert result["goal"] == "none"  # full throttle ends against the wall, past G2
+    with pytest.raises(ValueError, match="exploring starts"):
+        evaluate_episode(ConstantPolicy(0.0), DoubleIntegratorEnv(exploring_starts=True))
+
+
+def test_summarize_run_scores_and_counts_goals():
+    evals = [{"return": r, "goal": g} for r, g in [(100, "G2"), (110, "G2"), (60, "G1"), (2, "none")]]
+    s = summarize_run(evals)
+    assert s["score"] == pytest.approx(68.0)
+    assert (s["n_g1"], s["n_g2"], s["reaches_g2"]) == (1, 2, True)
+    assert summarize_run(evals[2:])["reaches_g2"] is False
+    with pytest.raises(ValueError):
+        summarize_run([])
+
+
+def test_boxplot_draws_the_ceiling(tmp_path):
+    fig = return_boxplot({"SAC": [10, 20, 30], "PPS": [90, 100, 110]}, ceiling=114.0, path=tmp_path / "b.png")
+    ax = fig.axes[0]
+    assert any(np.allclose(line.get_ydata(), 114.0) for line in ax.lines)
+    assert (tmp_path / "b.png").stat().st_size > 1000
+    with pytest.raises(ValueError):
+        return_boxplot({})
+
+
+# ------------------------------------------------------------------------------------- callbacks
+@pytest.mark.parametrize("algo", ["ppo", "sac"])
+def test_state_recorder_keeps_every_next_state(algo):
+    rec = StateRecorder()
+    model = make_agent(algo, DoubleIntegratorEnv(), seed=0)
+    model.learn(256, callback=rec)
+    X = rec.states
+    assert X.shape == (256, 2)
+    # the 100th state ends episode 1; it is the terminal state, not the next episode's (0, 0)
+    assert not np.allclose(X[99], 0.0)
+    # consecutive states within an episode follow the dynamics' bound on velocity change
+    assert np.all(np.abs(np.diff(X[:99, 1])) <= 0.1 + 1e-5)
+
+
+def test_episode_evaluator_calls_at_scheduled_episodes():
+    calls = []
+    ev = EpisodeEvaluator(lambda m: calls.append(m.num_timesteps) or {"return": 1.0}, at_episodes=[1, 3])
+    make_agent("ppo", DoubleIntegratorEnv(), seed=0).learn(384, callback=ev)
+    assert [r["episode"] for r in ev.results] == [1, 3]
+    assert calls == [100, 300]
+    assert len(ev.episode_returns) == 3
+    with pytest.raises(ValueError, match="at_episodes"):
+        EpisodeEvaluator(lambda m: {}, [0])
+
+
+# ------------------------------------------------------------------------------------------- jobs
+def test_jobs_one_per_method_and_seed():
+    jobs = make_jobs(range(3), 1000)
+    assert len(jobs) == 21 and len({j.name for j in jobs}) == 21
+    assert {j.name for j in jobs if j.name.endswith("s00")} == {
+        "ppo-s00", "ppo-es-s00", "ddpg-s00", "ddpg-es-s00", "sac-s00", "sac-es-s00", "pps-s00"}
+    assert make_jobs([0], 500, methods=[("pps_ft", False)])[0].kwargs["finetune_steps"] == 500
+    with pytest.raises(ValueError, match="method"):
+        make_jobs([0], 500, methods=[("pps", True)])
+    assert method_label("sac", True) == "SAC + ES"
+
+
+def test_resume_refuses_results_made_with_other_settings(tmp_path):
+    (tmp_path / "ppo-s00.json").write_text(json.dumps({"job": {"kwargs": {"steps": 99}}}))
+    with pytest.raises(ValueError, match="another --out"):
+        _check_resumable([Job("ppo-s00", "m:f", {"steps": 100})], tmp_path)
+    _check_resumable([Job("ppo-s00", "m:f", {"steps": 99})], tmp_path)
+
+
+def test_grid_points_rebuild_the_occupancy_grid():
+    from pathrl.analysis.coverage import occupancy_grid
+
+    rng = np.random.default_rng(0)
+    X = rng.uniform([-10, -2.5], [10, 2.5], size=(500, 2))
+    grid = occupancy_grid(X, bins=20)
+    np.testing.assert_array_equal(occupancy_grid(_grid_points(grid), bins=20), grid)
+
+
+# -------------------------------------------------------------------------------- whole pipeline
+def _env():
+    env = dict(os.environ, OMP_NUM_THREADS="1", MPLBACKEND="Agg")
+    env.pop("PATHRL_QUICK", None)
+    return env
+
+
+def test_quick_cli_reproduction_under_five_minutes(tmp_path):
+    out = tmp_path / "quick"
+    t0 = time.perf_counter()
+    subprocess.run([PYTHON, "-m", "pathrl.cli", "reproduce", "exploration", "--quick", "--out", str(out)],
+                   check=True, env=_env(), cwd=tmp_path, capture_output=True, timeout=600)
+    assert time.perf_counter() - t0 < 300
+    for name in ("README.md", "coverage.md", "coverage.csv", "returns.csv", "returns_boxplot.png",
+                 "occupancy_pps.png", "occupancy_sac_es.png"):
+        assert (out / name).exists(), name
+    csv_text = (out / "coverage.csv").read_text()
+    assert "paper_coverage" in csv_text and "79.3" in csv_text
+    assert "--quick" in (out / "README.md").read_text()
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["finished_jobs"] == summary["total_jobs"] == 14
+    assert {r["method"] for r in summary["rows"]} >= {"PPS", "SAC", "SAC + ES"}
+
+
+KILLABLE = textwrap.dedent(
+    """
+    import sys
+    from pathrl.experiments.exploration import reproduce
+    reproduce(seeds=3, steps=300, out=sys.argv[1], methods=[("ppo", False), ("ddpg", False)], progress=False)
+    """
+)
+
+
+def test_killed_runner_loses_no_finished_job_and_leaves_no_half_file(tmp_path):
+    out = tmp_path / "runs"
+    script = tmp_path / "run.py"
+    script.write_text(KILLABLE)
+    proc = subprocess.Popen([PYTHON, str(script), str(out)], env=_env(), start_new_session=True,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.time() + 240
+    while time.time() < deadline and len(list(out.glob("*-s0?.json"))) < 2:
+        time.sleep(0.05)
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait()
+    finished = {p.stem: p.stat().st_mtime_ns for p in out.glob("*-s0?.json")}
+    assert 2 <= len(finished) < 6, "the kill should land mid-way"
+    for name in finished:  # every result the killed run left is whole
+        assert load_result(out, name) is not None
+
+    subprocess.run([PYTHON, str(script), str(out)], env=_env(), check=True, capture_output=True, timeout=300)
+    after = {p.stem: p.stat().st_mtime_ns for p in out.glob("*-s0?.json")}
+    assert len(after) == 6
+    for name, mtime in finished.items():
+        assert after[name] == mtime, f"{name} was redone"
+    assert not list(out.glob(".*.tmp"))
+    sessions = json.loads((out / "sessions.json").read_text())
+    assert sessions[-1]["jobs_run"] == 6 - len(finished)

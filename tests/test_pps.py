@@ -1,0 +1,104 @@
+"""pathrl.rl.pps: all RRT transitions in SAC's buffer, offline gradient steps, fine-tuning."""
+
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from pathrl.envs.double_integrator import DoubleIntegratorEnv
+from pathrl.planning.rrt import grow_lqr_rrt
+from pathrl.rl.pps import fill_replay_buffer, finetune, make_pps_agent, online_gradient_steps, train_offline
+
+
+@pytest.fixture(scope="module")
+def dataset():
+    return grow_lqr_rrt(600, seed=0)
+
+
+def test_online_gradient_steps_matches_sb3_counting():
+    assert online_gradient_steps(100_000) == 99_900
+    assert online_gradient_steps(100) == 0
+    assert online_gradient_steps(1000, learning_starts=0, train_freq=100, gradient_steps=50) == 500
+    with pytest.raises(ValueError, match="steps"):
+        online_gradient_steps(0)
+
+
+def test_online_gradient_steps_equals_a_real_sac_run():
+    from pathrl.rl.agents import make_agent
+
+    m = make_agent("sac", DoubleIntegratorEnv(), learning_starts=100)
+    m.learn(250)
+    assert m._n_updates == online_gradient_steps(250, learning_starts=100)
+
+
+def test_buffer_holds_every_transition_not_done_in_policy_scale(dataset):
+    m = make_pps_agent(len(dataset), seed=0)
+    assert m.buffer_size >= 50_000  # never smaller than SB2's
+    assert fill_replay_buffer(m, dataset) == len(dataset)
+    buf, n = m.replay_buffer, len(dataset)
+    assert buf.size() == n
+    assert not buf.dones[:n].any() and not buf.timeouts[:n].any()
+    np.testing.assert_allclose(buf.observations[:n, 0], dataset.states, atol=1e-6)
+    np.testing.assert_allclose(buf.next_observations[:n, 0], dataset.next_states, atol=1e-6)
+    np.testing.assert_allclose(buf.actions[:n, 0], dataset.actions, atol=1e-6)
+    np.testing.assert_allclose(buf.rewards[:n, 0], dataset.rewards, atol=1e-6)
+    assert np.abs(buf.actions[:n]).max() <= 1.0
+
+
+def test_buffer_grows_past_sb2_size_for_big_datasets():
+    assert make_pps_agent(120_000).buffer_size == 120_000
+    assert make_pps_agent(120_000, extra_buffer=5_000).buffer_size == 125_000
+
+
+def test_fill_rejects_bad_data(dataset):
+    m = make_pps_agent(len(dataset), buffer_size=100)
+    with pytest.raises(ValueError, match="room"):
+        fill_replay_buffer(m, dataset)
+    bad = SimpleNamespace(states=dataset.states, actions=dataset.actions * 3.0, rewards=dataset.rewards,
+                          next_states=dataset.next_states)
+    with pytest.raises(ValueError, match=r"\[-1, 1\]"):
+        fill_replay_buffer(make_pps_agent(len(dataset)), bad)
+
+
+def test_train_offline_makes_the_gradient_steps_without_env_steps(dataset):
+    m = make_pps_agent(len(dataset), seed=1)
+    fill_replay_buffer(m, dataset)
+    before = [p.detach().clone() for p in m.actor.parameters()]
+    seen = []
+    train_offline(m, 250, checkpoints=[50, 200, 250], on_checkpoint=lambda model, c: seen.append((c, model._n_updates)),
+                  chunk=64)
+    assert seen == [(50, 50), (200, 200), (250, 250)]
+    assert m._n_updates == 250 and m.num_timesteps == 0
+    assert any(not np.allclose(a.numpy(), b.detach().numpy()) for a, b in zip(before, m.actor.parameters()))
+
+
+def test_train_offline_needs_data_and_a_callback(dataset):
+    m = make_pps_agent(len(dataset))
+    with pytest.raises(ValueError, match="empty"):
+        train_offline(m, 10)
+    fill_replay_buffer(m, dataset)
+    with pytest.raises(ValueError, match="on_checkpoint"):
+        train_offline(m, 10, checkpoints=[5])
+    with pytest.raises(ValueError, match="checkpoint"):
+        train_offline(m, 10, checkpoints=[11], on_checkpoint=lambda *a: None)
+
+
+def test_offline_training_is_seeded(dataset):
+    obs = np.array([[0.0, 0.0], [4.0, 1.0]], dtype=np.float32)
+    acts = []
+    for seed in (2, 2):
+        m = make_pps_agent(len(dataset), seed=seed)
+        fill_replay_buffer(m, dataset)
+        train_offline(m, 100)
+        acts.append(m.predict(obs, deterministic=True)[0])
+    np.testing.assert_array_equal(acts[0], acts[1])
+
+
+def test_finetune_keeps_rrt_data_and_adds_online_steps(dataset):
+    m = make_pps_agent(len(dataset), seed=0, extra_buffer=300)
+    fill_replay_buffer(m, dataset)
+    train_offline(m, 50)
+    finetune(m, DoubleIntegratorEnv(), 300)
+    assert m.num_timesteps == 300
+    assert m.replay_buffer.size() == len(dataset) + 300
+    np.testing.assert_allclose(m.replay_buffer.observations[0, 0], dataset.states[0], atol=1e-6)
