@@ -11,9 +11,9 @@ How one notebook is graded, and why a submission cannot game it:
    kernel's parent is the worker, not this process, and the worker has a hard deadline.
 3. This process reads the returned values (plain JSON, never pickles), compares them with its own
    references (:func:`pathrl.grading.questions.evaluate`) and writes the results last, over
-   anything the submission may have written to that path. The notebook's own ``check`` cells
-   only print feedback; redefining ``check`` or the grading modules in the kernel changes nothing
-   here.
+   anything the submission may have written to that path. The notebook's own ``check("q1")``
+   cells are feedback and are not even run; redefining ``check`` or the grading modules in the
+   kernel changes nothing here.
 
 Every failure mode (invalid JSON, a missing question, a cell that loops or kills the kernel, an
 exception in every cell, megabytes of output) ends in a valid report, with the affected questions
@@ -265,7 +265,7 @@ def _missing_reason(q, cell_index: int | None, cell_events: dict) -> str:
 
 
 def _outcomes(q, records: dict, case_events: dict, probe_events: list) -> list:
-    skipped = any(e.get("status") == "skipped" for e in probe_events)
+    skipped = next((e for e in probe_events if e.get("status") == "skipped"), None)
     probe_error = next((e for e in probe_events if e.get("status") == "error"), None)
     outcomes = []
     for k in range(len(q.cases)):
@@ -293,7 +293,9 @@ def _outcomes(q, records: dict, case_events: dict, probe_events: list) -> list:
                     "Did the notebook redefine a Python built-in such as open, exec or globals?",
                 )
             )
-        elif skipped:
+        elif skipped is not None and skipped.get("why") == "question_time":
+            outcomes.append(CaseOutcome("not_run", error="not run: the earlier cases had used up this question's time"))
+        elif skipped is not None:
             outcomes.append(CaseOutcome("not_run", error="not run: the notebook had used up the grading time"))
         else:
             outcomes.append(CaseOutcome("not_run", error="not run: an earlier case stopped the kernel"))
@@ -354,8 +356,11 @@ def _general_messages(events, worker_problem: str) -> list[str]:
     cells = [e for e in events if e.get("event") == "cell"]
     for e in cells:
         p = _cell_problem(e.get("index", -1), e)
-        if p and e.get("status") != "error":
+        if p and e.get("status") not in ("error", "skipped"):
             msgs.append(p[0].upper() + p[1:] + ".")
+    skipped = [str(e.get("index")) for e in cells if e.get("status") == "skipped"]
+    if skipped:
+        msgs.append(f"Cell(s) {', '.join(skipped)} were not run: the notebook had used up the grading time.")
     n_err = sum(e.get("status") == "error" for e in cells)
     if n_err:
         first = next(e for e in cells if e.get("status") == "error")
@@ -376,6 +381,16 @@ def _general_messages(events, worker_problem: str) -> list[str]:
 
 
 # ---------------------------------------------------------------- the public functions
+
+_EXPECTED: dict[str, dict] = {}
+
+
+def expected_values(unit: str) -> dict:
+    """Question id -> the reference's values on its cases; computed once per process, before any
+    submission of the run executes (:func:`grade_folder` computes every unit's first)."""
+    if unit not in _EXPECTED:
+        _EXPECTED[unit] = {q.id: q.expected() for q in questions(unit)}
+    return _EXPECTED[unit]
 
 
 def grade_notebook(
@@ -406,9 +421,9 @@ def grade_notebook(
     qs = questions(unit)
     if nb is None:
         return Report(path.name, unit, [all_failed(q, problem) for q in qs], [problem], time.monotonic() - t0)
-    expected = {q.id: q.expected() for q in qs}  # before the submission runs
+    expected = expected_values(unit)  # before the submission runs
 
-    with tempfile.TemporaryDirectory(prefix="pathrl-grade-") as tmp_name:
+    with tempfile.TemporaryDirectory(prefix="pathrl-grade-", ignore_cleanup_errors=True) as tmp_name:
         tmp = Path(tmp_name)
         (tmp / "work").mkdir()
         clean = _clean_copy(nb)
@@ -436,6 +451,7 @@ def grade_notebook(
             "probe_out": str(out_path),
             "probe_cell": PROBE_CELL.format(src=str(src_path), out=str(out_path)),
             "probes": probes,
+            "skip": [i for i, c in enumerate(clean.cells) if c.cell_type == "code" and markers.is_feedback_cell(c.source)],
             "cell_timeout": float(cell_timeout),
             "check_timeout": float(check_timeout),
             "budget": float(budget),
@@ -464,6 +480,8 @@ def grade_folder(folder, **limits) -> list[Report]:
     from tqdm.auto import tqdm
 
     notebooks = find_notebooks(folder)
+    for unit in UNITS:  # every reference value, before the first submission runs
+        expected_values(unit)
     return [grade_notebook(p, **limits) for p in tqdm(notebooks, desc="grading", unit="notebook", disable=len(notebooks) < 2)]
 
 

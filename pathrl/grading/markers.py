@@ -13,6 +13,7 @@ A solution notebook (``solutions/NN_name.ipynb``) is the one source of an exerci
 
 from __future__ import annotations
 
+import ast
 import re
 
 BEGIN = "# BEGIN SOLUTION"
@@ -56,6 +57,21 @@ def strip_solutions(source: str, stub: str) -> str:
     if inside:
         raise MarkerError(f"{BEGIN} without an {END}")
     return "\n".join(out)
+
+
+def is_feedback_cell(source: str) -> bool:
+    """True for a cell that only calls ``check(...)``: feedback, which the grader need not run."""
+    try:
+        tree = ast.parse(source)
+    except SyntaxError:
+        return False
+    return bool(tree.body) and all(
+        isinstance(s, ast.Expr)
+        and isinstance(s.value, ast.Call)
+        and isinstance(s.value.func, ast.Name)
+        and s.value.func.id == "check"
+        for s in tree.body
+    )
 
 
 def question_meta(cell) -> dict | None:

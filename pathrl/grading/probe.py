@@ -75,6 +75,8 @@ def encode(value, _budget=None):
             if budget[0] < 0:
                 return {"__unsupported__": type(value).__name__, "detail": "too long"}
             return {"__seq__": [encode(v, budget) for v in value], "kind": type(value).__name__}
+        if hasattr(value, "__array__"):  # e.g. a torch tensor
+            return encode(np.asarray(value), budget)
         return {"__unsupported__": type(value).__name__}
     except Exception as e:  # a hostile object whose methods raise
         return {"__unsupported__": type(value).__name__, "detail": f"could not be read ({type(e).__name__})"}

@@ -25,7 +25,7 @@ from pathrl.grading.probe import UnsupportedValue, decode, encode
 #: How long one case may run in the in-notebook feedback, in seconds.
 FEEDBACK_CASE_SECONDS = 2.0
 #: Longest rendering of one value in a message.
-MAX_VALUE_CHARS = 160
+MAX_VALUE_CHARS = 120
 
 
 @dataclass(frozen=True)
@@ -119,7 +119,7 @@ class QuestionResult:
 def fmt(value) -> str:
     """A short, readable rendering of a check input or a returned value."""
     if isinstance(value, np.ndarray):
-        s = np.array2string(value, precision=4, threshold=8, edgeitems=2, separator=", ", suppress_small=True)
+        s = np.array2string(value, precision=4, threshold=6, edgeitems=2, separator=", ", suppress_small=True)
         s = f"array({s})" if value.ndim else s
     elif isinstance(value, (float, np.floating)):
         s = f"{float(value):.6g}"

@@ -6,7 +6,8 @@ can take the grader down. The worker:
 
 1. starts a fresh IPython kernel (always the grader's own Python, whatever the notebook's
    kernelspec says) in an empty working folder;
-2. runs the code cells in order, each with a time limit. A cell that raises is recorded and the
+2. runs the code cells in order (but not those that only call ``check(...)``, which would
+   repeat the probes' work), each with a time limit. A cell that raises is recorded and the
    run goes on. A cell that times out or kills the kernel is recorded and skipped: the worker
    starts a new kernel and replays the cells that ran before it;
 3. for each question, runs the probe (:mod:`pathrl.grading.probe`) in the kernel as its own cell,
@@ -206,8 +207,9 @@ def run_job(job: dict) -> None:
         return
     good: list[int] = []
     alive = True
+    feedback = set(job.get("skip", []))  # cells that only call check(): the probes do that work
     for i, cell in enumerate(session.nb.cells):
-        if cell.cell_type != "code" or not cell.source.strip():
+        if cell.cell_type != "code" or not cell.source.strip() or i in feedback:
             continue
         if not alive or session.remaining() <= 1:
             emit({"event": "cell", "index": i, "status": "skipped"})
@@ -224,12 +226,13 @@ def run_job(job: dict) -> None:
     probes = job["probes"]
     for p_index, probe in enumerate(probes):
         qid, n, token = probe["question"], int(probe["n_cases"]), probe["spec"]["token"]
-        q_deadline = time.monotonic() + float(job["check_timeout"]) + PROBE_SLACK
+        q_left = float(job["check_timeout"]) + PROBE_SLACK  # the question's own time, not the restarts'
         start = 0
         while start < n:
-            left = min(q_deadline - time.monotonic(), session.remaining())
+            left = min(q_left, session.remaining())
             if not alive or left <= 0.5:
-                emit({"event": "probe", "q": qid, "status": "skipped", "start": start})
+                why = "question_time" if alive and q_left <= 0.5 else "budget"
+                emit({"event": "probe", "q": qid, "status": "skipped", "why": why, "start": start})
                 break
             spec = dict(probe["spec"], start=start, cases=probe["spec"]["cases"][start:])
             spec_path = f"{probe['spec_path']}.{start}"
@@ -237,6 +240,7 @@ def run_job(job: dict) -> None:
                 json.dump(spec, f)
             session.nb.cells[probe_cell_index].source = job["probe_cell"].replace(SPEC_PLACEHOLDER, repr(spec_path))
             rec = session.run(probe_cell_index, left)
+            q_left -= rec["seconds"]
             emit({"event": "probe", "q": qid, "start": start, **rec})
             if rec["status"] not in ("timeout", "dead"):
                 break

@@ -1,0 +1,153 @@
+"""The checks in-process: solutions score full points, wrong answers get partial credit and clear
+messages, ``check()`` never raises, and the JSON transport refuses anything but plain data."""
+
+import json
+from pathlib import Path
+
+import nbformat
+import numpy as np
+import pytest
+
+from pathrl.grading import checker, markers
+from pathrl.grading.checks import UNITS, question, questions
+from pathrl.grading.probe import UnsupportedValue, call_case, decode, encode
+from pathrl.grading.questions import compare
+
+SOLUTIONS = Path(__file__).resolve().parents[1] / "solutions"
+
+
+def _namespace(unit: str) -> dict:
+    """The solution notebook's code cells run here, without the check() cells."""
+    nb = nbformat.read(SOLUTIONS / f"{unit}.ipynb", as_version=4)
+    ns: dict = {}
+    for cell in nb.cells:
+        if cell.cell_type == "code" and not markers.is_feedback_cell(cell.source):
+            exec(cell.source, ns)
+    return ns
+
+
+@pytest.mark.parametrize("unit", sorted(UNITS))
+def test_every_solution_scores_full_points_in_process(unit):
+    results = checker(unit).results(namespace=_namespace(unit))
+    assert [r.question.id for r in results] == [q.id for q in questions(unit)]
+    for r in results:
+        assert r.score == r.max_score, r.output
+        assert "All cases passed" in r.output
+
+
+def test_cases_are_seeded_and_identical_across_calls():
+    q = question("03_ppo_ddpg", "q1")
+    fresh = q.make_cases(np.random.default_rng(q.seed))
+    for a, b in zip(q.cases, fresh):
+        for x, y in zip(a.args, b.args):
+            np.testing.assert_array_equal(x, y)
+    assert len({q.seed for u in UNITS for q in questions(u)}) == sum(len(questions(u)) for u in UNITS)
+
+
+def test_a_partly_right_answer_gets_partial_credit_and_says_where_it_fails():
+    def discounted_return(rewards, gamma):  # forgets the discount
+        return float(np.sum(rewards))
+
+    (r,) = checker("01_bellman").results("q1", namespace={"discounted_return": discounted_return})
+    # right for a single reward and for gamma = 1, wrong on the three other cases
+    assert r.score == pytest.approx(2 * 2 / 5)
+    assert "2 of 5 cases passed" in r.output
+    assert "returned 7; expected 3" in r.output  # the worked case: [1, 2, 4] with gamma = 0.5
+    assert "Hint:" in r.output
+
+
+def test_in_place_soft_update_fails_with_a_message_about_inputs():
+    def soft_update(target, source, tau):
+        for k in target:
+            target[k] *= 1 - tau
+            target[k] += tau * source[k]
+        return target
+
+    (r,) = checker("03_ppo_ddpg").results("q3", namespace={"soft_update": soft_update})
+    assert r.score < r.max_score
+    assert "changed its inputs" in r.output
+
+
+def test_wrong_shapes_and_tuple_answers_are_explained():
+    def bellman_backup(values, next_state, rewards, gamma):
+        return rewards + gamma * values[next_state]  # q only, without v
+
+    (r,) = checker("01_bellman").results("q2", namespace={"bellman_backup": bellman_backup})
+    assert r.score == 0
+    assert "expected a tuple of 2 values" in r.output
+
+
+def test_check_prints_and_never_raises(capsys):
+    check = checker("01_bellman")
+
+    def discounted_return(rewards, gamma):
+        raise ZeroDivisionError("oops")
+
+    check("q1", namespace={"discounted_return": discounted_return})
+    check("q7")
+    check("q2", namespace={})
+    check(namespace={"discounted_return": 3})
+    out = capsys.readouterr().out
+    assert "raised ZeroDivisionError: oops" in out
+    assert "question must be one of ['q1', 'q2']" in out
+    assert "There is no function called bellman_backup" in out
+    assert "discounted_return is a int, not a function" in out
+
+
+def test_check_uses_the_callers_globals(capsys):
+    check = checker("01_bellman")
+    check("q1")  # this module defines no discounted_return
+    assert "There is no function called discounted_return" in capsys.readouterr().out
+
+
+def test_an_infinite_loop_stops_at_the_case_time_limit(capsys):
+    def discounted_return(rewards, gamma):
+        while True:
+            pass
+
+    check = checker("01_bellman")
+    check.case_seconds = 0.2
+    check("q1", namespace={"discounted_return": discounted_return})
+    out = capsys.readouterr().out
+    assert "did not return within" in out
+    assert "not run: an earlier case timed out" in out
+
+
+def test_call_case_reports_timeouts_errors_and_mutation():
+    status, *_ = call_case(lambda: time_waster(), (), {}, 0.1)
+    assert status == "timeout"
+    status, _, error, _, _ = call_case(lambda x: 1 / 0, (1,), {}, 1.0)
+    assert status == "raised" and error.startswith("ZeroDivisionError")
+    a = np.zeros(3)
+    status, value, _, mutated, _ = call_case(lambda x: x.__iadd__(1), (a,), {}, 1.0)
+    assert status == "returned" and mutated
+    status, *_ = call_case(lambda: exit(), (), {}, 1.0)  # SystemExit does not end the caller
+    assert status == "raised"
+
+
+def time_waster():
+    while True:
+        pass
+
+
+def test_compare_messages():
+    assert compare(np.ones(3), np.ones(3), 1e-6, 1e-9) is None
+    assert "shape (2,)" in compare(np.ones(2), np.ones(3), 1e-6, 1e-9)
+    assert "index (1,)" in compare(np.array([1.0, 5.0, 1.0]), np.ones(3), 1e-6, 1e-9)
+    assert "keys" in compare({"a": 1.0}, {"b": 1.0}, 1e-6, 1e-9)
+    assert "a single number" in compare(np.ones(1), 1.0, 1e-6, 1e-9)
+    assert "returned None" in compare(None, 1.0, 1e-6, 1e-9)
+    assert compare([1.0, 2.0], np.array([1.0, 2.0]), 1e-6, 1e-9) is None  # a list is fine for an array
+
+
+def test_transport_round_trip_and_refusals():
+    value = (np.arange(6).reshape(2, 3), {"w": np.ones(2), "n": [1, 2.5, True]}, None, np.float64(np.nan))
+    back = decode(json.loads(json.dumps(encode(value))))
+    np.testing.assert_array_equal(back[0], value[0])
+    assert back[1]["n"] == [1, 2.5, True] and back[2] is None and np.isnan(back[3])
+    assert isinstance(decode(encode(object())), UnsupportedValue)
+    assert isinstance(decode(encode(np.zeros(3, dtype=complex))), UnsupportedValue)
+    for bad in [{}, {"__array__": [1, 2], "shape": [3], "kind": "float"}, {"__array__": ["x"], "shape": [1], "kind": "float"},
+                {"__scalar__": "1"}, {"__pickle__": "gASV"}, [1, 2]]:
+        with pytest.raises(ValueError):
+            decode(bad)
