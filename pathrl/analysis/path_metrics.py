@@ -75,14 +75,13 @@ class EpochRewardRecorder(BaseCallback):
 
     def epochs(self, n_epochs: int | None = None) -> dict[str, np.ndarray]:
         """Per epoch: ``reward_per_step``, ``ret``, ``completion``, ``finished`` (means over the
-        episodes that ended in it; NaN if none did) and ``n_episodes``.
+        episodes that ended in it; NaN if none did) and ``n_episodes``. ``n_epochs`` defaults to
+        the epochs begun so far.
 
         Epoch ``e`` holds the episodes that ended at env steps ``(e spe, (e + 1) spe]``.
         """
-        if n_epochs is None:
-            n_epochs = max(
-                (int(np.ceil(ep["end_step"] / self.steps_per_epoch)) for ep in self.episodes), default=0
-            )
+        if n_epochs is None:  # every epoch begun so far
+            n_epochs = -(-int(self.num_timesteps) // self.steps_per_epoch)
         out = {k: np.full(n_epochs, np.nan) for k in ("reward_per_step", "ret", "completion", "finished")}
         out["n_episodes"] = np.zeros(n_epochs, dtype=int)
         idx = np.array([(ep["end_step"] - 1) // self.steps_per_epoch for ep in self.episodes], dtype=int)

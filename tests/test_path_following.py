@@ -1,0 +1,145 @@
+"""Path-following metrics, the epoch recorder (Fig. 3) and the quick reproduction."""
+
+import json
+import math
+
+import gymnasium as gym
+import numpy as np
+import pandas as pd
+import pytest
+from stable_baselines3 import DDPG, PPO
+
+import pathrl  # noqa: F401
+from pathrl.analysis.path_metrics import (
+    PEAK_REWARD,
+    EpochRewardRecorder,
+    on_path_ceiling,
+    run_episode,
+    summarize,
+)
+from pathrl.control.pursuit import PurePursuit
+from pathrl.experiments import path_following as pf
+
+
+def test_peak_and_on_path_ceiling():
+    assert PEAK_REWARD == pytest.approx(10 + math.pi)
+    assert on_path_ceiling(0.5) == pytest.approx(math.pi + 4.0)
+    assert on_path_ceiling(0.3) == pytest.approx(10 + math.pi)  # 1/0.09 > alpha = 10: capped
+
+
+@pytest.mark.parametrize("algo", ["ppo", "ddpg"])
+def test_recorder_matches_the_monitor_episodes(algo):
+    env = gym.make("pathrl/UnicyclePath-v0", max_episode_steps=25)
+    if algo == "ppo":
+        model = PPO("MlpPolicy", env, n_steps=64, batch_size=32, n_epochs=1, seed=1, device="cpu")
+    else:
+        model = DDPG("MlpPolicy", env, learning_starts=50, buffer_size=1000, seed=1, device="cpu")
+    rec = EpochRewardRecorder(steps_per_epoch=40)
+    model.learn(200, callback=rec)
+    monitor = list(model.ep_info_buffer)  # SB3's Monitor wrapper: returns "r", lengths "l"
+    assert len(rec.episodes) == len(monitor) >= 8
+    np.testing.assert_allclose([e["ret"] for e in rec.episodes], [m["r"] for m in monitor], atol=1e-4)
+    assert [e["length"] for e in rec.episodes] == [m["l"] for m in monitor]
+    ep = rec.epochs()  # PPO rounds up to whole rollouts: as many epochs as needed
+    assert len(ep["n_episodes"]) == -(-model.num_timesteps // 40)
+    assert ep["n_episodes"].sum() == len(rec.episodes)
+    # epoch 2 holds the episodes that ended at steps 81..120
+    in2 = [e for e in rec.episodes if 80 < e["end_step"] <= 120]
+    assert ep["n_episodes"][2] == len(in2)
+    assert ep["reward_per_step"][2] == pytest.approx(np.mean([e["ret"] / e["length"] for e in in2]))
+
+
+def test_recorder_leaves_nan_for_epochs_without_an_episode_end():
+    env = gym.make("pathrl/UnicyclePath-v0", max_episode_steps=100)
+    model = PPO("MlpPolicy", env, n_steps=64, batch_size=32, n_epochs=1, seed=0, device="cpu")
+    rec = EpochRewardRecorder(steps_per_epoch=10)
+    model.learn(128, callback=rec)
+    ep = rec.epochs(12)
+    assert np.isnan(ep["reward_per_step"][ep["n_episodes"] == 0]).all()
+    assert (ep["n_episodes"] == 0).sum() >= 3
+
+
+def test_the_same_seed_gives_the_same_path_and_pose_in_both_envs():
+    a = gym.make("pathrl/UnicyclePath-v0", path="random").unwrapped
+    b = gym.make("pathrl/UnicyclePID-v0", path="random").unwrapped
+    a.reset(seed=10_003)
+    b.reset(seed=10_003)
+    np.testing.assert_array_equal(a.path.points, b.path.points)
+    np.testing.assert_array_equal(a.pose, b.pose)
+
+
+def test_episode_metrics_of_pure_pursuit():
+    env = gym.make("pathrl/UnicyclePath-v0", path="line", lookahead=0.3).unwrapped
+    ep = run_episode(PurePursuit.from_env(env), env, seed=4)
+    assert ep["finished"] and ep["time_to_finish"] == pytest.approx(ep["length"] * 0.1)
+    assert ep["trajectory"].shape == (ep["length"] + 1, 3)
+    # the cross-track error is the distance to the path, and counts after the first metre
+    d = env.path.distance(ep["trajectory"][:, :2])
+    assert ep["max_cte"] <= d.max() + 1e-12 and ep["mean_cte"] < 0.05
+    late = run_episode(PurePursuit.from_env(env), env, seed=4, settle=6.0)
+    assert late["mean_cte"] != ep["mean_cte"]
+
+
+def test_summarize():
+    base = dict(reward_per_step=1.0, completion=1.0, left_field=False, mean_cte=0.1, max_cte=0.2)
+    eps = [
+        dict(base, finished=True, time_to_finish=10.0),
+        dict(base, finished=True, time_to_finish=20.0, max_cte=0.5),
+        dict(base, finished=False, time_to_finish=np.nan, completion=0.4, mean_cte=np.nan, max_cte=np.nan),
+    ]
+    m = summarize(eps)
+    assert m["completion_rate"] == pytest.approx(2 / 3)
+    assert m["completion"] == pytest.approx(0.8)
+    assert m["time_to_finish"] == pytest.approx(15.0)
+    assert m["max_cte"] == 0.5 and m["mean_cte"] == pytest.approx(0.1)
+    with pytest.raises(ValueError, match="episodes"):
+        summarize([])
+
+
+def test_evaluation_env_gets_the_longer_episode_limit():
+    env = pf._make_env("pid", "star", dict(pf.ENV_KWARGS, max_episode_steps=pf.EVAL_MAX_STEPS))
+    assert env.unwrapped.max_episode_steps == pf.EVAL_MAX_STEPS
+    assert env.unwrapped.lookahead == pf.ENV_KWARGS["lookahead"]
+
+
+def test_jobs_cover_every_configuration_and_the_classical_trackers():
+    s = dict(pf.settings(), seeds=3)
+    jobs = pf.make_jobs(3, s)
+    assert len(jobs) == 3 * len(pf.CONFIGS) + 2
+    names = {j.name for j in jobs}
+    assert any(n.startswith("ddpg-path-curriculum-s2") for n in names)
+    assert any(n.startswith("ddpg-path-random-s0") for n in names)
+    assert any(n.startswith("classical-path") for n in names)
+    # another budget makes other jobs, so a rerun never mixes budgets
+    other = pf.make_jobs(3, dict(s, epochs=s["epochs"] + 1))
+    assert not names & {j.name for j in other if not j.name.startswith("classical")}
+
+
+@pytest.mark.slow
+def test_quick_reproduction_through_the_cli(tmp_path):
+    from pathrl.cli import main
+
+    out = tmp_path / "pf"
+    assert main(["reproduce", "path-following", "--quick", "--out", str(out)]) == 0
+    for f in (
+        "reward_curves.png",
+        "trajectories_random.png",
+        "trajectories_star.png",
+        "metrics.md",
+        "README.md",
+    ):
+        assert (out / f).stat().st_size > 0, f
+    df = pd.read_csv(out / "metrics.csv")
+    star = df[df.paths == "star"]
+    assert len(star) == len(pf.CONFIGS) + 2
+    assert "pure pursuit (UnicyclePath)" in set(star.method)
+    assert star.loc[star.method == "pure pursuit (UnicyclePath)", "completion_rate"].item() == 1.0
+    readme = (out / "README.md").read_text()
+    assert "Wall time" in readme and "--quick" in readme
+    job = json.loads(next(out.glob("ddpg-path-curriculum-*.json")).read_text())
+    assert job["switch_step"] == 15 * pf.settings()["steps_per_epoch"]
+    assert len(job["arrays"]) > 0
+    # a rerun resumes: no job is run again
+    mtimes = {p.name: p.stat().st_mtime_ns for p in out.glob("*.json")}
+    main(["reproduce", "path-following", "--quick", "--out", str(out)])
+    assert mtimes == {p.name: p.stat().st_mtime_ns for p in out.glob("*.json")}
