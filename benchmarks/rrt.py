@@ -3,9 +3,11 @@
 Run: OMP_NUM_THREADS=1 .venv/bin/python benchmarks/rrt.py [--steps 100000] [--pairs 300] [--seed 0]
 
 Targets (issue 3): the whole RRT in <= 30 s with the cvxpy DPP steering and <= 5 s with the
-condensed one, on one core. The per-QP times are interleaved over the same random
-(node, target) pairs and the best of ``--repeats`` is kept, so background load affects all
-forms alike; the RRT timings are single runs and do feel the load (see ``uptime``).
+condensed one, on one core. "On one core" is judged by the process's CPU seconds
+(``time.process_time``, single-threaded), which is what a dedicated core would take; the wall
+seconds are printed beside them and grow with the machine's load (printed too). The per-QP times
+are interleaved over the same random (node, target) pairs and the best of ``--repeats`` is kept,
+so background load affects all forms alike.
 """
 
 from __future__ import annotations
@@ -53,10 +55,11 @@ def qp_times(n_pairs: int, repeats: int, horizon: int, seed: int) -> dict[str, f
     return best
 
 
-def rrt_time(steps: int, seed: int, **kwargs) -> tuple[float, float]:
-    t0 = time.perf_counter()
+def rrt_time(steps: int, seed: int, **kwargs) -> tuple[float, float, float]:
+    """(CPU seconds, wall seconds, coverage %) of one LQR-RRT run."""
+    c0, t0 = time.process_time(), time.perf_counter()
     ds = grow_lqr_rrt(steps, seed=seed, **kwargs)
-    return time.perf_counter() - t0, coverage(ds.next_states)
+    return time.process_time() - c0, time.perf_counter() - t0, coverage(ds.next_states)
 
 
 def main(argv=None) -> None:
@@ -82,15 +85,15 @@ def main(argv=None) -> None:
     if _has_daqp():
         runs["condensed (DAQP)"] = (dict(steering="condensed", solver="daqp"), 5.0)
     print(f"\nLQR-RRT, {args.steps} transitions, seed {args.seed}, horizon {args.horizon}, batch 8 (default)")
-    print("| steering | seconds | target | met | coverage % |")
-    print("| --- | ---: | ---: | :---: | ---: |")
+    print("| steering | CPU seconds | wall seconds | target (CPU) | met | coverage % |")
+    print("| --- | ---: | ---: | ---: | :---: | ---: |")
     secs = {}
     for name, (kw, target) in runs.items():
-        secs[name], cov = rrt_time(args.steps, args.seed, horizon=args.horizon, **kw)
-        print(f"| {name} | {secs[name]:.2f} | <= {target:.0f} | {'yes' if secs[name] <= target else 'NO'} "
-              f"| {cov:.2f} |", flush=True)
+        secs[name], wall, cov = rrt_time(args.steps, args.seed, horizon=args.horizon, **kw)
+        met = "yes" if secs[name] <= target else "NO"
+        print(f"| {name} | {secs[name]:.2f} | {wall:.2f} | <= {target:.0f} | {met} | {cov:.2f} |", flush=True)
     for name in list(secs)[1:]:
-        print(f"ratio cvxpy DPP / {name}: {secs['cvxpy DPP'] / secs[name]:.1f}x")
+        print(f"ratio of CPU seconds, cvxpy DPP / {name}: {secs['cvxpy DPP'] / secs[name]:.1f}x")
     print(f"load average at the end {os.getloadavg()[0]:.2f}")
 
 

@@ -115,8 +115,8 @@ def test_nearest_index_matches_the_lqr_cost_reference():
 
 
 def test_coverage_beats_random_actions_at_a_small_budget():
-    # 5000 steps, 31 x 31 bins. Measured over seeds 0-10: LQR-RRT 62-70%, random actions from
-    # (0, 0) 13-17%. Thresholds of their own, below the smallest measured values.
+    # 5000 steps, 31 x 31 bins. Measured over seeds 0-10: LQR-RRT 61.9-71.7%, random actions
+    # from (0, 0) 12.7-17.5%. Thresholds of their own, below the smallest measured values.
     for seed in range(3):
         rrt = coverage(grow_lqr_rrt(5000, seed=seed).next_states)
         rand = coverage(random_action_states(5000, seed=seed))
@@ -126,9 +126,10 @@ def test_coverage_beats_random_actions_at_a_small_budget():
 
 def test_weights_off_the_state_ranges_cover_less():
     # DESIGN.md: the metric and the QP cost must be scaled to the state ranges. Measured at 1e5
-    # steps, seed 0: scaled 85.9%, Q = I 78.8%, Q = diag(1, 0.01) (velocity nearly ignored) 24.4%.
-    scaled = coverage(grow_lqr_rrt(3000, seed=0).next_states)
-    skewed = coverage(grow_lqr_rrt(3000, seed=0, Q=np.diag([1.0, 0.01])).next_states)
+    # steps, seed 0: scaled 85.9%, Q = I 78.7%, Q = diag(1, 0.01) (velocity nearly ignored) 25.7%.
+    # At 5000 steps, seeds 0-10: scaled 61.9-71.7%, diag(1, 0.01) 48.1-55.2%.
+    scaled = coverage(grow_lqr_rrt(5000, seed=0).next_states)
+    skewed = coverage(grow_lqr_rrt(5000, seed=0, Q=np.diag([1.0, 0.01])).next_states)
     assert scaled > skewed + 5.0, (scaled, skewed)
 
 

@@ -30,10 +30,15 @@ def _rollout(x0, u):
 def test_cvxpy_form_is_dpp_and_never_warns_over_repeated_solves():
     st = CvxpySteering(horizon=10)
     assert st.is_dpp()
+    programs = set()
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         for x0, t in _pairs(15):
             st.solve(x0, t)
+            # cvxpy's cached parametrised program (internal): None when it recompiles, as it does
+            # with quad_form(x - p, Q); one and the same object when the solves reuse it
+            programs.add(id(st.problem._cache.param_prog) if st.problem._cache.param_prog is not None else None)
+    assert len(programs) == 1 and None not in programs
     msgs = [str(w.message) for w in caught]
     assert not [m for m in msgs if "DPP" in m], msgs
     assert not msgs, msgs  # nor any other warning (e.g. "Solution may be inaccurate")
@@ -136,3 +141,13 @@ def test_bad_kind_and_solver_raise():
         make_steering("condensed", solver="gurobi")
     with pytest.raises(ValueError, match="solver"):
         make_steering("cvxpy", solver="NOPE")
+
+
+def test_solvers_print_nothing(capfd):
+    # osqp 1.1 writes "Polishing not needed" to fd 1 when polishing is on; notebooks check outputs
+    for kind in ("condensed", "cvxpy"):
+        st = make_steering(kind, horizon=10)
+        for x0, t in _pairs(5, seed=6):
+            st.solve(x0, t)
+    out, err = capfd.readouterr()
+    assert out == "" and err == ""

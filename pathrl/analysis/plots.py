@@ -43,6 +43,40 @@ def reward_grid(limits: Limits = DEFAULT_LIMITS, resolution: int = 201):
     return xs, vs, two_goal_reward(np.stack([X, V], axis=-1), G1, G2)
 
 
+def _draw_reward(ax, limits: Limits, marginals: bool, resolution: int, cmap: str):
+    """Draw the reward heatmap (and marginals) on ``ax``; return the axes to put a title on."""
+    from matplotlib.ticker import MaxNLocator
+
+    fig = ax.figure
+    xs, vs, R = reward_grid(limits, resolution)
+    im = ax.imshow(R, origin="lower", extent=_extent(limits), aspect="auto", cmap=cmap, vmin=0.0, vmax=2.0)
+    ax.plot(*G1, marker="o", ms=7, mfc="none", mec="w", ls="none", label="G1 (1)")
+    ax.plot(*G2, marker="o", ms=9, mfc="none", mec="w", mew=1.5, ls="none", label="G2 (2)")
+    ax.plot(0.0, 0.0, marker="x", color="w", ls="none", label="start")
+    ax.set_xlabel("position x")
+    ax.set_ylabel("velocity xdot")
+    ax.set_xlim(-limits.x_max, limits.x_max)
+    ax.set_ylim(-limits.v_max, limits.v_max)
+    if not marginals:
+        fig.colorbar(im, ax=ax, label="reward")
+        return ax
+    from mpl_toolkits.axes_grid1 import make_axes_locatable
+
+    div = make_axes_locatable(ax)
+    top = div.append_axes("top", size="22%", pad=0.08, sharex=ax)
+    right = div.append_axes("right", size="12%", pad=0.08, sharey=ax)
+    top.plot(xs, R.mean(axis=0), color="k", lw=1)
+    top.set_ylabel("mean r", fontsize=8)
+    top.tick_params(labelbottom=False, labelsize=7)
+    right.plot(R.mean(axis=1), vs, color="k", lw=1)
+    right.set_xlabel("mean r", fontsize=8)
+    right.xaxis.set_major_locator(MaxNLocator(2))
+    right.tick_params(labelleft=False, labelsize=7)
+    cax = div.append_axes("right", size="3%", pad=0.35)
+    fig.colorbar(im, cax=cax, label="reward")
+    return top
+
+
 def plot_reward(ax=None, limits: Limits = DEFAULT_LIMITS, marginals: bool = True, resolution: int = 201,
                 save=None, cmap: str = "viridis"):
     """The reward of Table 1 as a heatmap over the state box, as in Figure 2 of the PPS paper.
@@ -52,31 +86,8 @@ def plot_reward(ax=None, limits: Limits = DEFAULT_LIMITS, marginals: bool = True
     (worth 1) and G2 (worth 2) and the start (0, 0) are marked.
     """
     fig, ax = _axes(ax, (9, 4.2))
-    xs, vs, R = reward_grid(limits, resolution)
-    im = ax.imshow(R, origin="lower", extent=_extent(limits), aspect="auto", cmap=cmap, vmin=0.0, vmax=2.0)
-    ax.plot(*G1, marker="o", ms=7, mfc="none", mec="w", ls="none", label="G1 (1)")
-    ax.plot(*G2, marker="o", ms=9, mfc="none", mec="w", mew=1.5, ls="none", label="G2 (2)")
-    ax.plot(0.0, 0.0, marker="x", color="w", ls="none", label="start")
-    ax.set_xlabel("position x")
-    ax.set_ylabel("velocity xdot")
-    if marginals:
-        from mpl_toolkits.axes_grid1 import make_axes_locatable
-
-        div = make_axes_locatable(ax)
-        top = div.append_axes("top", size="22%", pad=0.08, sharex=ax)
-        right = div.append_axes("right", size="12%", pad=0.08, sharey=ax)
-        top.plot(xs, R.mean(axis=0), color="k", lw=1)
-        top.set_ylabel("mean r", fontsize=8)
-        top.tick_params(labelbottom=False, labelsize=7)
-        right.plot(R.mean(axis=1), vs, color="k", lw=1)
-        right.set_xlabel("mean r", fontsize=8)
-        right.tick_params(labelleft=False, labelsize=7)
-        cax = div.append_axes("right", size="3%", pad=0.35)
-        fig.colorbar(im, cax=cax, label="reward")
-    else:
-        fig.colorbar(im, ax=ax, label="reward")
-    ax.set_xlim(-limits.x_max, limits.x_max)
-    ax.set_ylim(-limits.v_max, limits.v_max)
+    _draw_reward(ax, limits, marginals, resolution, cmap).set_title(
+        "reward of the double integrator (PPS paper, Table 1 and Figure 2)", fontsize=10)
     return _finish(fig, save)
 
 
@@ -91,8 +102,7 @@ def plot_tree(dataset, ax=None, reward: bool = True, marginals: bool = False, ma
 
     lim = dataset.limits
     fig, ax = _axes(ax, (9, 4.2))
-    if reward:
-        plot_reward(ax=ax, limits=lim, marginals=marginals)
+    title_ax = _draw_reward(ax, lim, marginals, 201, "viridis") if reward else ax
     n = len(dataset) if max_edges is None else min(len(dataset), check_int("max_edges", max_edges, low=1))
     segments = np.stack([dataset.states[:n], dataset.next_states[:n]], axis=1)
     ax.add_collection(LineCollection(segments, colors=color if reward else "k", linewidths=linewidth,
@@ -101,8 +111,8 @@ def plot_tree(dataset, ax=None, reward: bool = True, marginals: bool = False, ma
     ax.set_ylim(-lim.v_max, lim.v_max)
     ax.set_xlabel("position x")
     ax.set_ylabel("velocity xdot")
-    ax.set_title(f"LQR-RRT tree, {n} transitions, coverage {coverage(dataset.next_states[:n]):.1f}%",
-                 fontsize=10)
+    title_ax.set_title(f"LQR-RRT tree, {n} transitions, coverage {coverage(dataset.next_states[:n]):.1f}%",
+                       fontsize=10)
     return _finish(fig, save)
 
 
