@@ -66,6 +66,8 @@ def main(argv=None) -> None:
     need = len(seeds) - 1
     print(f"\nLQR-RRT seeds with coverage >= {PAPER_PPS}%: {hits} of {len(seeds)} "
           f"(target >= {need}): {'met' if hits >= need else 'NOT met'}")
+    if args.steps != 100_000 or args.seeds != 11:
+        print("(the target is for 100000 steps and 11 seeds; this run used other numbers)")
 
 
 if __name__ == "__main__":

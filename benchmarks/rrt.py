@@ -95,6 +95,8 @@ def main(argv=None) -> None:
     for name in list(secs)[1:]:
         print(f"ratio of CPU seconds, cvxpy DPP / {name}: {secs['cvxpy DPP'] / secs[name]:.1f}x")
     print(f"load average at the end {os.getloadavg()[0]:.2f}")
+    if args.steps != 100_000:
+        print("(the targets are for 100000 transitions; this run used a different budget)")
 
 
 if __name__ == "__main__":
