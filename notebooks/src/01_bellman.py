@@ -1,0 +1,165 @@
+# Source of notebooks/01_bellman.ipynb; build with `.venv/bin/python scripts/build_notebooks.py 01_bellman`.
+
+# %% [markdown]
+# # 01 · Bellman equations and the two-goal trap
+#
+# **What this notebook teaches.** What the return $G_t$ is and what discounting does to it, what the
+# action value $q_\pi$ and the Bellman expectation and optimality equations say, and how dynamic
+# programming (value iteration) solves them when we have a model. We solve the PPS paper's double
+# integrator exactly on a grid and watch the optimal policy switch from the near goal $G_1$ to the far
+# goal $G_2$ as the discount factor $\gamma$ grows: the local optimum that deep RL falls into, seen
+# from dynamic programming.
+#
+# **Paper sections.** *Reinforcement Learning for Path Following*, Section I.B (Eqs. 4-8).
+# *How does explicit exploration influence Deep Reinforcement Learning?* (the PPS paper),
+# Table 1 (the environment), Section 3 and Figure 3 (the local optimum, 100-step returns).
+
+# %%
+%matplotlib inline
+import numpy as np
+from pathrl import bellman
+from pathrl.config import budget
+from pathrl.widgets import bellman_panels as bp
+
+# %% [markdown]
+# ## 1. Returns and discounting (Eq. 5)
+#
+# An agent collects rewards $R_{t+1}, R_{t+2}, \dots$. Its **return** from time $t$ is the discounted sum
+#
+# $$G_t = \sum_{k=0}^{T} \gamma^k R_{t+k+1} \qquad (5)$$
+#
+# with discount factor $\gamma \in [0, 1)$. A reward $k$ steps ahead counts $\gamma^k$ as much as one now;
+# roughly, the agent looks $1/(1-\gamma)$ steps ahead. The same sum obeys the recursion
+# $G_t = R_{t+1} + \gamma G_{t+1}$, the seed of every Bellman equation below.
+
+# %%
+# NBVAL_CHECK_OUTPUT
+rewards = [1.0, 1.0, 1.0, 1.0]
+for gamma in (0.0, 0.5, 0.9, 1.0):
+    print(f"gamma = {gamma}: G_0 = {bellman.discounted_return(rewards, gamma):.4f}")
+print("G_t for every t, gamma = 0.9:", np.round(bellman.returns_to_go(rewards, 0.9), 4))
+
+# %% [markdown]
+# ## 2. Action values and the Bellman equations (Eqs. 4-8)
+#
+# The action value of a policy $\pi$ is the expected return after taking action $a$ in state $s$:
+#
+# $$q_\pi(s,a) = \mathbb{E}_\pi[G_t \mid S_t = s, A_t = a] \qquad (4)$$
+#
+# and the state value averages it over the policy's actions: $V_\pi(s) = \sum_a \pi(a|s)\, q_\pi(s,a)$ (Eq. 8).
+# With deterministic dynamics $s' = f(s,a)$ and reward $R(s,a)$, the recursion of $G_t$ turns Eq. 4 into the
+# **Bellman expectation equation** $q_\pi(s,a) = R(s,a) + \gamma V_\pi(s')$. The best achievable values,
+#
+# $$q_*(s,a) = \max_\pi q_\pi(s,a) \qquad (6)$$
+#
+# satisfy the **Bellman optimality equation** $q_*(s,a) = R(s,a) + \gamma \max_{a'} q_*(s',a')$, i.e.
+# $V_*(s) = \max_a [R(s,a) + \gamma V_*(s')]$. One application of its right-hand side is a *Bellman backup*.
+# Here it is on a three-state chain: action 0 stays, action 1 moves right, arriving in state 2 pays 1.
+
+# %%
+# NBVAL_CHECK_OUTPUT
+next_state = np.array([[0, 1], [1, 2], [2, 2]])
+reward = np.array([[0.0, 0.0], [0.0, 1.0], [1.0, 1.0]])
+v = np.zeros(3)
+for sweep in range(4):
+    q, v = bellman.bellman_backup(v, next_state, reward, gamma=0.9)
+    print(f"after backup {sweep + 1}: V = {np.round(v, 4)}")
+_, v_uniform = bellman.bellman_expectation(v, next_state, reward, 0.9, np.full((3, 2), 0.5))
+print("one expectation backup of the uniform policy (Eq. 8):", np.round(v_uniform, 4))
+
+# %% [markdown]
+# Repeating the backup until $V$ stops changing is **value iteration**; it converges because each backup
+# shrinks the error by a factor $\gamma$. The path-following paper notes that a model lets us "solve the
+# Bellman equations optimally using dynamic programming", but that continuous states make the tables
+# infinite. For a two-dimensional state we can still put a grid over it.
+#
+# ## 3. Value iteration on the discretised double integrator
+#
+# The PPS paper's double integrator (Table 1): state $X = (x, \dot x)$ in $[-10, 10] \times [-2.5, 2.5]$, force
+# $u \in [-1, 1]$, $\Delta t = 0.1$, reward $\max(1 - \tanh\|X - G_1\|,\; 2(1 - \tanh\|X - G_2\|))$ with
+# $G_1 = (-2.5, 0)$ near the start and worth 1, $G_2 = (6, 0)$ far and worth 2. We take a grid of states, three
+# forces $\{-1, 0, 1\}$, step every grid node with the environment's own dynamics, and spread each next state
+# over the three grid nodes of the triangle around it (barycentric interpolation): a slow state moves less
+# than one cell per step, and rounding it to the nearest node would freeze it.
+
+# %%
+mdp = bellman.discretise(n_x=budget(201, 81), n_v=budget(101, 51), actions=3)
+print(f"{mdp.n_states} states x {mdp.n_actions} actions, interpolation: {mdp.interpolation}")
+result = bp.gamma_policy(mdp, gamma=0.99)
+print(result.summary())
+result.figure.savefig("figures/01_value_iteration.png", dpi=100)
+result.figure
+
+# %% [markdown]
+# Left, $V_*$: high around $G_2$, and along the band of states that brake into it. Right, the greedy policy
+# $\pi_*(s) = \arg\max_a [R(s,a) + \gamma V_*(s')]$: a bang-bang switching curve, as optimal control
+# predicts for a double integrator. The black line is the greedy policy run from $(0, 0)$ through the true
+# (continuous) dynamics.
+#
+# ## 4. Near goal or far goal? The discount decides
+#
+# From $(0, 0)$, $G_1$ is about 32 steps away and $G_2$ about 49. Two reward streams, one per goal: the
+# greedy policies for $\gamma = 0.9$ and $\gamma = 0.99$. Move $\gamma$ and watch which return (Eq. 5) is larger.
+
+# %%
+streams = {}
+for gamma in (0.9, 0.99):
+    vi = bellman.value_iteration(mdp, gamma)
+    states, forces, rewards = mdp.greedy_rollout(vi.values, gamma, steps=300)
+    streams[f"to {bellman.goal_of(states[-1])}"] = rewards
+discount = bp.discount_plot(0.9, streams)
+print(discount.summary())
+discount.figure.savefig("figures/01_discounting.png", dpi=100)
+bp.discount_panel(streams)
+
+# %% [markdown]
+# Now the real test: for each $\gamma$, solve the whole MDP by value iteration and follow the greedy policy
+# from $(0, 0)$. A sweep over $\gamma$, then bisection between the last $\gamma$ that goes to $G_1$ and the
+# first that goes to $G_2$, finds where the optimal policy switches goal.
+
+# %%
+gammas = 1 - np.geomspace(0.5, 0.01, budget(40, 12))  # denser near 1
+sweep = bellman.gamma_sweep(mdp, gammas, progress=True)
+low, high = sweep.switch()
+switch = bellman.switch_gamma(mdp, low, high, xtol=budget(1e-4, 1e-3))
+print(f"the greedy policy from (0, 0) goes to G1 for gamma <= {low:.3f} and to G2 for gamma >= {high:.3f}")
+print(f"bisection: the switch is at gamma = {switch:.4f}, a horizon 1/(1-gamma) of {1 / (1 - switch):.0f} steps")
+fig = bp.sweep_figure(sweep, switch)
+fig.savefig("figures/01_gamma_sweep.png", dpi=100)
+fig
+
+# %% [markdown]
+# Below the switch, the optimal policy *is* the local optimum: with a short horizon, $G_1$'s value beats
+# $G_2$'s. A deep-RL agent that learns with $\gamma = 0.99$ (the Stable Baselines default the PPS paper used) is
+# above the switch, so $G_2$ is optimal for it; when it still ends at $G_1$, exploration is to blame, not the
+# objective. That is the PPS paper's point. The widget re-solves the MDP for any $\gamma$ (live in JupyterLab):
+
+# %%
+bp.gamma_panel(mdp, gamma=0.95)
+
+# %% [markdown]
+# ## 5. The 100-step optimum: the ceiling of the PPS box plots
+#
+# The PPS paper evaluates policies by their undiscounted return over 100-step episodes from $(0, 0)$ (Figure 3).
+# The best possible such return comes from finite-horizon dynamic programming: $V_{100} = 0$ and
+# $V_t(s) = \max_a [R(s,a) + V_{t+1}(s')]$, backwards to $t = 0$. The grid must be fine in $x$, since interpolation
+# smears the sharp reward peaks; we check the DP value against the DP policy run through the environment.
+
+# %%
+fine = bellman.discretise(n_x=budget(1601, 401), n_v=budget(51, 51), actions=5)
+fh = bellman.finite_horizon_dp(fine, horizon=100)
+dp_value, env_return, fig = bp.finite_horizon_figure(fh)
+print(f"DP value {dp_value:.2f}, the DP policy earns {env_return:.2f} in the env ({100 * (env_return / dp_value - 1):+.1f}%)")
+fig.savefig("figures/01_finite_horizon.png", dpi=100)
+fig
+
+# %% [markdown]
+# `bellman.optimal_return()` computes this ceiling on a fine grid (1601 x 51 nodes); notebook 05 draws it
+# above the returns of PPO, DDPG, SAC and PPS. Sitting at $G_1$ for all 100 steps would earn at most 100, so
+# every run that ends at $G_1$ falls visibly short of it.
+#
+# ## Exercises
+#
+# Continue with [`exercises/01_bellman.ipynb`](../exercises/01_bellman.ipynb): implement the Bellman backup and
+# value iteration yourself, measure how the switching $\gamma$ moves with the worth of $G_2$, and compare
+# nearest-node with barycentric discretisation.

@@ -1,0 +1,211 @@
+"""Panels of notebook 01 (Bellman background): discounting, value iteration over gamma, the
+gamma sweep and the finite-horizon ceiling.
+
+Each ``*_panel`` is a thin :func:`pathrl.widgets.panel` over a plain function here that returns
+a result with numbers and a matplotlib figure; the tests call the plain functions. Figures are
+``matplotlib.figure.Figure`` objects (not pyplot), so nothing is shown twice and nothing leaks;
+the notebook displays them and saves them as PNG files.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from matplotlib.figure import Figure
+from matplotlib.ticker import NullLocator
+
+from pathrl import bellman
+from pathrl._checks import check_int, check_real
+from pathrl.envs.rewards import G1, G2, two_goal_reward
+from pathrl.widgets import panel
+
+GOAL_COLORS = {"G1": "tab:orange", "G2": "tab:green", None: "tab:gray"}
+
+
+def show(result) -> None:
+    """Print ``result.summary()`` and display ``result.figure`` (used inside the panels)."""
+    from IPython.display import display
+
+    print(result.summary())
+    display(result.figure)
+
+
+def _mark_goals(ax) -> None:
+    ax.plot(*G1, marker="o", ms=9, color=GOAL_COLORS["G1"], mec="k", ls="none", label="G1 (worth 1)")
+    ax.plot(*G2, marker="*", ms=14, color=GOAL_COLORS["G2"], mec="k", ls="none", label="G2 (worth 2)")
+
+
+# ----------------------------------------------------------------------------- discounting, Eq. 5
+@dataclass
+class DiscountResult:
+    """The discounted return (Eq. 5) of each reward stream at ``gamma``, and the figure."""
+
+    gamma: float
+    returns: dict
+    effective_horizon: float
+    figure: Figure
+
+    @property
+    def best(self) -> str:
+        """The name of the stream with the highest discounted return."""
+        return max(self.returns, key=self.returns.get)
+
+    def summary(self) -> str:
+        parts = ", ".join(f"G({k}) = {v:.3f}" for k, v in self.returns.items())
+        return f"gamma = {self.gamma:.3f}: {parts}; best: {self.best}; 1/(1-gamma) = {self.effective_horizon:.1f} steps"
+
+
+def discount_plot(gamma: float, streams: dict) -> DiscountResult:
+    """The reward streams ``{name: rewards}`` against time, the weights ``gamma^k`` of Eq. 5, and
+    each stream's discounted return ``G_0`` as a function of gamma with the chosen ``gamma`` marked.
+    ``gamma`` is in [0, 1)."""
+    gamma = check_real("gamma", gamma, low=0.0, high=1.0, high_open=True)
+    if not isinstance(streams, dict) or not streams:
+        raise ValueError("streams must be a non-empty dict {name: rewards}")
+    returns = {k: bellman.discounted_return(r, gamma) for k, r in streams.items()}
+    fig = Figure(figsize=(11, 3.6), layout="constrained")
+    ax1, ax2 = fig.subplots(1, 2)
+    T = max(len(r) for r in streams.values())
+    for name, r in streams.items():
+        ax1.plot(np.arange(1, len(r) + 1), r, label=f"rewards, {name}")
+    ax1b = ax1.twinx()
+    ax1b.fill_between(np.arange(1, T + 1), gamma ** np.arange(T), color="tab:blue", alpha=0.12)
+    ax1b.set_ylim(0, 1.05)
+    ax1b.set_ylabel(r"weight $\gamma^k$", color="tab:blue")
+    ax1.set(xlabel="step t", ylabel="reward $R_t$", title=rf"reward streams and $\gamma^k$ ($\gamma$={gamma:.3f})")
+    ax1.legend(loc="upper left", fontsize=8)
+    gs = np.linspace(0.0, 0.999, 400)
+    for name, r in streams.items():
+        w = gs[:, None] ** np.arange(len(r))[None, :]
+        ax2.plot(gs, w @ np.asarray(r, dtype=np.float64), label=name)
+        ax2.plot(gamma, returns[name], "o", color="k", ms=4)
+    ax2.axvline(gamma, color="k", lw=0.8, ls="--")
+    ax2.set_yscale("log")
+    ax2.set(xlabel=r"$\gamma$", ylabel=r"$G_0$ (Eq. 5)", title="discounted return against gamma")
+    ax2.legend(fontsize=8)
+    return DiscountResult(gamma, returns, 1.0 / (1.0 - gamma), fig)
+
+
+def discount_panel(streams: dict, gamma: float = 0.9):
+    """A gamma slider over :func:`discount_plot`."""
+    import ipywidgets as w
+
+    slider = w.FloatSlider(value=gamma, min=0.0, max=0.995, step=0.005, readout_format=".3f",
+                           continuous_update=False, description="gamma")
+    return panel(lambda gamma: show(discount_plot(gamma, streams)), gamma=slider)
+
+
+# ----------------------------------------------------------------------------- value iteration over gamma
+@dataclass
+class PolicyResult:
+    """Value iteration at ``gamma``: the ``goal`` the greedy policy from ``start`` reaches, V*(start),
+    the iterations, the greedy ``trajectory`` (steps + 1, 2), and the figure."""
+
+    gamma: float
+    goal: str | None
+    value: float
+    iterations: int
+    trajectory: np.ndarray
+    figure: Figure
+
+    def summary(self) -> str:
+        return (f"gamma = {self.gamma:.3f}: V*(0, 0) = {self.value:.3f} after {self.iterations} sweeps; "
+                f"the greedy policy from (0, 0) goes to {self.goal}")
+
+
+def gamma_policy(mdp, gamma: float, start=(0.0, 0.0), steps: int = 200, solution=None) -> PolicyResult:
+    """Solve ``mdp`` (a :class:`pathrl.bellman.DiscreteDoubleIntegrator`) by value iteration at
+    ``gamma`` (or use ``solution``, a ValueIterationResult for that gamma) and draw V* and the
+    greedy force over the state plane, with the greedy trajectory from ``start``."""
+    gamma = check_real("gamma", gamma, low=0.0, high=1.0, high_open=True)
+    steps = check_int("steps", steps, low=1)
+    vi = solution if solution is not None else bellman.value_iteration(mdp, gamma)
+    traj, _, _ = mdp.greedy_rollout(vi.values, gamma, start, steps)
+    goal = bellman.goal_of(traj[-1])
+    value = float(mdp.interpolate(vi.values, start))
+    fig = Figure(figsize=(11, 3.8), layout="constrained")
+    axes = fig.subplots(1, 2, sharey=True)
+    ext = (mdp.xs[0], mdp.xs[-1], mdp.vs[0], mdp.vs[-1])
+    im = axes[0].imshow(mdp.grid(vi.values).T, origin="lower", extent=ext, aspect="auto", cmap="viridis")
+    fig.colorbar(im, ax=axes[0], label="V*")
+    forces = mdp.actions[vi.policy]
+    im2 = axes[1].imshow(mdp.grid(forces).T, origin="lower", extent=ext, aspect="auto", cmap="coolwarm",
+                         vmin=-mdp.limits.u_max, vmax=mdp.limits.u_max)
+    fig.colorbar(im2, ax=axes[1], label="greedy force u")
+    for ax, title in zip(axes, ("optimal value V*", "greedy policy")):
+        ax.plot(traj[:, 0], traj[:, 1], color="w", lw=2)
+        ax.plot(traj[:, 0], traj[:, 1], color="k", lw=0.8)
+        ax.plot(*traj[0], "ws", mec="k")
+        _mark_goals(ax)
+        ax.set(xlabel="position x", title=f"{title}, gamma = {gamma:.3f}")
+    axes[0].set_ylabel("velocity xdot")
+    axes[0].legend(loc="lower left", fontsize=7)
+    return PolicyResult(gamma, goal, value, vi.iterations, traj, fig)
+
+
+def gamma_panel(mdp, gamma: float = 0.95, start=(0.0, 0.0), steps: int = 200):
+    """A gamma slider over :func:`gamma_policy` (each move re-solves, warm-started from the last)."""
+    import ipywidgets as w
+
+    last = {}
+
+    def update(gamma):
+        vi = bellman.value_iteration(mdp, gamma, values=last.get("values"))
+        last["values"] = vi.values
+        show(gamma_policy(mdp, gamma, start, steps, solution=vi))
+
+    slider = w.FloatSlider(value=gamma, min=0.5, max=0.995, step=0.005, readout_format=".3f",
+                           continuous_update=False, description="gamma")
+    return panel(update, gamma=slider)
+
+
+# ----------------------------------------------------------------------------- the sweep
+def sweep_figure(sweep, switch: float | None = None) -> Figure:
+    """The goal reached and V*(start) against gamma for a :class:`pathrl.bellman.GammaSweep`, with
+    the switching gamma (from :func:`pathrl.bellman.switch_gamma`) marked."""
+    fig = Figure(figsize=(7, 3.8), layout="constrained")
+    ax = fig.subplots()
+    horizon = 1.0 / (1.0 - sweep.gammas)
+    for goal in ("G1", "G2", None):
+        sel = [k for k, g in enumerate(sweep.goals) if g == goal]
+        if sel:
+            ax.plot(horizon[sel], sweep.values[sel], "o", color=GOAL_COLORS[goal],
+                    label=f"greedy policy goes to {goal}" if goal else "reaches no goal")
+    ax.plot(horizon, sweep.values, color="k", lw=0.6)
+    if switch is not None:
+        h = 1.0 / (1.0 - switch)
+        ax.axvline(h, color="k", ls="--", lw=1)
+        ax.annotate(f"switch: gamma = {switch:.3f}\n(horizon {h:.0f} steps)", (h, np.median(sweep.values)),
+                    xytext=(-8, 0), textcoords="offset points", ha="right", fontsize=9)
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set(xlabel=r"horizon $1/(1-\gamma)$ (steps)", ylabel=r"$V^*(0, 0)$", title="which goal the optimal policy chooses")
+    top = ax.secondary_xaxis("top", functions=(lambda h: 1.0 - 1.0 / np.maximum(h, 1e-9), lambda g: 1.0 / np.maximum(1.0 - g, 1e-9)))
+    ticks = [0.5, 0.8, 0.9, 0.95, 0.98, 0.99]
+    top.set_xticks(ticks, labels=[f"{t:g}" for t in ticks])
+    top.xaxis.set_minor_locator(NullLocator())
+    top.set_xlabel(r"$\gamma$")
+    ax.legend(fontsize=8, loc="upper left")
+    return fig
+
+
+# ----------------------------------------------------------------------------- the 100-step ceiling
+def finite_horizon_figure(fh, start=(0.0, 0.0)):
+    """The DP policy of a :class:`pathrl.bellman.FiniteHorizonResult` run through the env from
+    ``start``: its trajectory in the state plane and its rewards. Returns
+    ``(dp_value, rollout_return, figure)``."""
+    value = fh.value(start)
+    ret, states = fh.rollout(start)
+    fig = Figure(figsize=(11, 3.4), layout="constrained")
+    ax1, ax2 = fig.subplots(1, 2)
+    ax1.plot(states[:, 0], states[:, 1], "k.-", ms=3, lw=0.8)
+    _mark_goals(ax1)
+    ax1.set(xlabel="position x", ylabel="velocity xdot", title=f"{fh.horizon}-step optimal trajectory")
+    ax1.legend(fontsize=8)
+    r = two_goal_reward(states[1:])
+    ax2.plot(np.arange(1, len(r) + 1), np.cumsum(r), label=f"env return {ret:.2f}")
+    ax2.axhline(value, color="k", ls="--", lw=1, label=f"DP value {value:.2f}")
+    ax2.set(xlabel="step", ylabel="cumulative reward", title="return of the DP policy")
+    ax2.legend(fontsize=8)
+    return value, ret, fig
