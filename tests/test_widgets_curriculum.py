@@ -95,17 +95,19 @@ def test_animate_episodes_moves_each_robot_along_its_trajectory():
     short = line[:8].copy()
     pts = np.array([[0.0, 0.0], [1.0, 1.0]])
     anim = animate_episodes({"a": (line, pts), "b": (short, pts), "c": (line, pts)}, frames=4, ncols=2)
-    assert isinstance(anim, FuncAnimation)
-    fig = anim._fig
+    assert isinstance(anim.animation, FuncAnimation) and anim.indices.shape == (4, 3)
+    fig = anim.figure
     visible = [ax for ax in fig.axes if ax.get_visible()]
     assert len(visible) == 3 and len(fig.axes) == 4  # 2 x 2 grid, the last panel hidden
-    anim._func(3)  # the last frame: both trails complete
+    anim.draw_frame(3)  # the last frame: both trails complete
     trails = [ax.get_lines()[2] for ax in visible]
     np.testing.assert_allclose(trails[0].get_xydata(), line[:, :2])
     np.testing.assert_allclose(trails[1].get_xydata(), short[:, :2])
     assert "ended" in visible[1].texts[0].get_text()
     html = anim.to_jshtml()
     assert html.count("data:image/png;base64") == 4
+    with pytest.raises(ValueError, match="k"):
+        anim.draw_frame(4)
     with pytest.raises(ValueError, match="trajectory"):
         animate_episodes({"a": (line[:, :2], pts)})
     with pytest.raises(ValueError, match="episodes"):

@@ -114,3 +114,39 @@ def test_find_classical_picks_the_most_episodes(tmp_path):
     got = find_classical("path", tmp_path)
     assert got["metrics_random"]["n_episodes"] == 20 and got["traj_random_0"].shape == (2, 3)
     assert find_classical("pid", tmp_path) is None
+
+
+@pytest.fixture(scope="module")
+def ddpg_model():
+    import gymnasium as gym
+
+    from pathrl.rl.agents import make_agent
+
+    env = gym.make("pathrl/UnicyclePath-v0", path="line", max_episode_steps=20)
+    model = make_agent("ddpg", env, preset="path_following", seed=0, learning_starts=50)
+    model.learn(150)
+    return model
+
+
+def test_ddpg_update_on_replay_matches_sb3_and_leaves_the_model_alone(ddpg_model):
+    import torch
+
+    before = [p.detach().clone() for p in ddpg_model.critic_target.parameters()]
+    u = pp.ddpg_update_on_replay(ddpg_model, np.random.default_rng(0), batch_size=100)
+    assert u.q.shape == u.y.shape == u.terminated.shape == (100,)
+    assert u.soft_update_gap < 1e-6 and u.tau == ddpg_model.tau
+    assert u.critic_loss == pytest.approx(np.mean((u.q - u.y) ** 2)) and u.critic_loss > 0
+    assert all(torch.equal(a, b) for a, b in zip(before, ddpg_model.critic_target.parameters()))
+    # every episode here ended at the 20-step time limit: those keep their bootstrap
+    buf = ddpg_model.replay_buffer
+    assert buf.timeouts[: buf.pos].sum() > 0 and not u.terminated.any()
+    again = pp.ddpg_update_on_replay(ddpg_model, np.random.default_rng(0), batch_size=100)
+    np.testing.assert_array_equal(again.y, u.y)
+    assert "polyak_update" in u.summary()
+
+
+def test_ddpg_update_on_replay_bad_input(ddpg_model):
+    with pytest.raises(ValueError, match="rng"):
+        pp.ddpg_update_on_replay(ddpg_model, 0)
+    with pytest.raises(ValueError, match="batch_size"):
+        pp.ddpg_update_on_replay(ddpg_model, np.random.default_rng(0), batch_size=0)

@@ -2,9 +2,9 @@
 
 :func:`animate_episodes` draws several recorded episodes side by side, each a robot pose
 trajectory ``(T, 3)`` with its path's points, and moves every robot along its trajectory in the
-same clock. It returns a ``matplotlib.animation.FuncAnimation`` on a plain ``Figure`` (no
-pyplot, so nothing else is shown); in a notebook ``anim.to_jshtml()`` gives a self-contained
-player. Long episodes are shown at ``frames`` evenly spaced times, which keeps that HTML small
+same clock. It returns an :class:`EpisodeAnimation`: a ``matplotlib.animation.FuncAnimation``
+on a plain ``Figure`` (no pyplot, so nothing else is shown) and that figure; in a notebook
+``anim.to_jshtml()`` gives a self-contained player. Long episodes are shown at ``frames`` evenly spaced times, which keeps that HTML small
 (about 10-20 kB per frame at the default size). The episodes come from
 :func:`pathrl.analysis.path_metrics.run_episode` (``trajectory``, ``path``) or from the
 committed results of :mod:`pathrl.experiments.path_following` (``traj_*``, ``pathpts_*``).
@@ -12,11 +12,30 @@ committed results of :mod:`pathrl.experiments.path_following` (``traj_*``, ``pat
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 from matplotlib.animation import FuncAnimation
 from matplotlib.figure import Figure
 
 from pathrl._checks import check_int, check_positive
+
+
+@dataclass
+class EpisodeAnimation:
+    """The ``animation`` (a ``FuncAnimation``), its ``figure`` and the ``(frames, n)`` time ``indices``."""
+
+    animation: FuncAnimation
+    figure: Figure
+    indices: np.ndarray
+
+    def to_jshtml(self) -> str:
+        """A self-contained HTML player (``FuncAnimation.to_jshtml``); the figure is left at the last frame."""
+        return self.animation.to_jshtml()
+
+    def draw_frame(self, k: int) -> None:
+        """Draw frame ``k`` on :attr:`figure` (e.g. the last one before saving it as a PNG)."""
+        self.animation._func(check_int("k", k, low=0, high=len(self.indices) - 1))
 
 
 def frame_indices(lengths, frames: int) -> np.ndarray:
@@ -32,7 +51,7 @@ def frame_indices(lengths, frames: int) -> np.ndarray:
 
 def animate_episodes(episodes: dict, frames: int = 50, ncols: int | None = None, field=(-5.0, 5.0),
                      dt: float = 0.1, interval: int = 120, panel_size: float = 2.6, dpi: int = 55):
-    """A ``FuncAnimation`` of ``episodes`` (``{title: (trajectory (T, 3), path_points (N, 2))}``),
+    """An :class:`EpisodeAnimation` of ``episodes`` (``{title: (trajectory (T, 3), path_points (N, 2))}``),
     one panel each in ``ncols`` columns (default: all in one row).
 
     Each panel shows the path (grey), the trail driven so far, the robot (an arrow along its
@@ -85,4 +104,4 @@ def animate_episodes(episodes: dict, frames: int = 50, ncols: int | None = None,
         return trails + robots + clocks
 
     draw(0)
-    return FuncAnimation(fig, draw, frames=len(idx), interval=interval, blit=False)
+    return EpisodeAnimation(FuncAnimation(fig, draw, frames=len(idx), interval=interval, blit=False), fig, idx)

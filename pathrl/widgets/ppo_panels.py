@@ -9,13 +9,14 @@ themselves live in :mod:`pathrl.rl.objectives`; this module only evaluates and d
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
 from matplotlib.figure import Figure
 
 from pathrl._checks import check_int, check_real
-from pathrl.rl.objectives import ppo_clip_objective, soft_update
+from pathrl.rl.objectives import ddpg_target, ppo_clip_objective, soft_update
 from pathrl.widgets import panel
 from pathrl.widgets.bellman_panels import show
 
@@ -146,12 +147,79 @@ def soft_update_panel(tau: float = 0.005):
     return panel(lambda tau: show(soft_update_plot(tau)), tau=slider)
 
 
+# ----------------------------------------------------------------------------- DDPG's update on real data
+@dataclass
+class DDPGUpdate:
+    """One DDPG update's quantities on a replay batch of an SB3 DDPG ``model``: the critic's
+    ``q = Q(s, a)``, its targets ``y`` (:func:`pathrl.rl.objectives.ddpg_target`), the actor's
+    objective ``mean Q(s, mu(s))``, and the largest difference between
+    :func:`pathrl.rl.objectives.soft_update` and SB3's own ``polyak_update`` over the critic's
+    parameters."""
+
+    q: np.ndarray
+    y: np.ndarray
+    terminated: np.ndarray
+    actor_objective: float
+    soft_update_gap: float
+    tau: float
+
+    @property
+    def critic_loss(self) -> float:
+        """The critic's regression loss ``mean (Q(s, a) - y)^2``."""
+        return float(np.mean((self.q - self.y) ** 2))
+
+    def summary(self) -> str:
+        return (f"batch of {len(self.y)}: mean Q(s,a) = {self.q.mean():.2f}, mean target y = {self.y.mean():.2f}, "
+                f"critic loss {self.critic_loss:.3f}, actor objective mean Q(s,mu(s)) = {self.actor_objective:.2f}, "
+                f"{int(self.terminated.sum())} terminated; soft update (tau = {self.tau:g}) vs SB3's polyak_update: "
+                f"max difference {self.soft_update_gap:.1e}")
+
+
+def ddpg_update_on_replay(model, rng: np.random.Generator, batch_size: int = 64) -> DDPGUpdate:
+    """The quantities of one DDPG update (Lillicrap et al., 2016, Algorithm 1) on ``batch_size``
+    transitions drawn with ``rng`` from the replay buffer of a trained SB3 DDPG ``model``.
+
+    A transition that ended at the time limit is not terminated (SB3 stores ``timeouts``), so it
+    keeps its bootstrap. Nothing in ``model`` changes: the soft update is applied to copies.
+    """
+    import torch
+    from stable_baselines3.common.utils import polyak_update
+
+    if not isinstance(rng, np.random.Generator):
+        raise ValueError(f"rng must be a numpy.random.Generator, got {type(rng).__name__}")
+    batch_size = check_int("batch_size", batch_size, low=1)
+    buf = model.replay_buffer
+    n = buf.buffer_size if buf.full else buf.pos
+    if n == 0:
+        raise ValueError("the model's replay buffer is empty: train it (model.learn) first")
+    i = rng.integers(0, n, size=batch_size)
+    obs, act, nxt = buf.observations[i, 0], buf.actions[i, 0], buf.next_observations[i, 0]
+    reward = buf.rewards[i, 0].astype(np.float64)
+    terminated = (buf.dones[i, 0] * (1 - buf.timeouts[i, 0])).astype(bool)
+
+    def t(a):
+        return torch.as_tensor(a, dtype=torch.float32)
+
+    with torch.no_grad():
+        next_q = model.critic_target(t(nxt), model.actor_target(t(nxt)))[0].numpy().ravel()
+        q = model.critic(t(obs), t(act))[0].numpy().ravel()
+        actor_objective = float(model.critic.q1_forward(t(obs), model.actor(t(obs))).mean())
+        online = [p.detach().clone() for p in model.critic.parameters()]
+        target = [p.detach().clone() for p in model.critic_target.parameters()]
+        ours = soft_update([p.numpy() for p in target], [p.numpy() for p in online], model.tau)
+        polyak_update(online, target, model.tau)  # SB3's update, in place on the copies
+    gap = max(float(np.max(np.abs(a - b.numpy()))) for a, b in zip(ours, target))
+    y = ddpg_target(reward, next_q, terminated, model.gamma)
+    return DDPGUpdate(q.astype(np.float64), y, terminated, actor_objective, gap, float(model.tau))
+
+
 # ----------------------------------------------------------------------------- reward curves
 def reward_curves_figure(panels: dict, warmup_epochs: int | None = None, lookahead: float | None = None,
                          title: str = "average reward per step of the episodes in each epoch") -> Figure:
     """Fig. 3 of the path-following paper, one panel per entry of ``panels``
     (``{panel title: {label: array (n_seeds, n_epochs)}}``), side by side with a shared y axis,
-    drawn by :func:`pathrl.analysis.path_metrics.plot_reward_curves` (with the ``10 + pi`` peak)."""
+    drawn by :func:`pathrl.analysis.path_metrics.plot_reward_curves` (with the ``10 + pi`` peak).
+    Epochs in which no episode ended are NaN: gaps in a curve, with each epoch's mean as a dot."""
     from pathrl.analysis.path_metrics import plot_reward_curves
 
     if not isinstance(panels, dict) or not panels:
@@ -159,7 +227,12 @@ def reward_curves_figure(panels: dict, warmup_epochs: int | None = None, lookahe
     fig = Figure(figsize=(5.5 * len(panels), 4.0), layout="constrained")
     axes = np.atleast_1d(fig.subplots(1, len(panels), sharey=True))
     for ax, (name, curves) in zip(axes, panels.items()):
-        plot_reward_curves(curves, warmup_epochs, lookahead, ax=ax, title=name)
+        with warnings.catch_warnings():  # epochs in which no episode ended are NaN: gaps, not errors
+            warnings.filterwarnings("ignore", "Mean of empty slice", RuntimeWarning)
+            plot_reward_curves(curves, warmup_epochs, lookahead, ax=ax, title=name)
+        for line in ax.get_lines():  # dots too, so that an epoch between two gaps still shows
+            if not line.get_label().startswith("_"):
+                line.set(marker="o", ms=2.5)
     for ax in axes[1:]:
         ax.set_ylabel("")
     fig.suptitle(title, fontsize=10)

@@ -1,0 +1,207 @@
+# Source of notebooks/03_ppo_ddpg.ipynb; build with `.venv/bin/python scripts/build_notebooks.py 03_ppo_ddpg`.
+
+# %% [markdown]
+# # 03 · PPO-clip and DDPG on the path-following robot
+#
+# **What this notebook teaches.** The two deep-RL algorithms of the path-following paper, each from its
+# update rule. PPO (Proximal Policy Optimisation) improves a *stochastic* policy but clips the probability ratio,
+# so that one update cannot move the policy far: we plot its clipped objective $L^{CLIP}$ against the ratio, for
+# a good and a bad action, and move $\epsilon$. DDPG (Deep Deterministic Policy Gradient) learns a
+# *deterministic* actor with a critic, off-policy from a replay buffer, and keeps slowly moving target networks:
+# we compute its critic targets and soft update on a real replay batch and check them against
+# Stable-Baselines3 (SB3). Then both are trained on `UnicyclePath-v0` and their reward curves put side by side,
+# as in the paper's Figure 3.
+#
+# **Paper sections.** *Reinforcement Learning for Path Following*, Section III.A (DDPG), Section III.B
+# (PPO, Eqs. 15-17), Section IV.A-B (the networks, Figure 3). The original papers: Schulman et al. 2017,
+# *Proximal Policy Optimization Algorithms* (Eq. 7 and Figure 1), and Lillicrap et al. 2016,
+# *Continuous control with deep reinforcement learning* (Algorithm 1).
+
+# %%
+%matplotlib inline
+import numpy as np
+from IPython.display import Markdown, display
+from pathrl.config import budget
+from pathrl.experiments import path_following as pf
+from pathrl.experiments import saved_runs
+from pathrl.rl import objectives
+from pathrl.widgets import ppo_panels as pp
+
+# %% [markdown]
+# ## 1. From the trust region to the clipped objective (Eqs. 15-17)
+#
+# A policy-gradient method raises the probability of actions with a positive advantage $\hat A_t$ (better than
+# the policy's average) and lowers it for a negative one. Written with the probability ratio between the new
+# policy $\pi_\theta$ and the policy $\pi_{\theta_{old}}$ that collected the data,
+#
+# $$r_t(\theta) = \frac{\pi_\theta(a_t \mid s_t)}{\pi_{\theta_{old}}(a_t \mid s_t)} \qquad (17)$$
+#
+# TRPO maximises the surrogate $r_t \hat A_t$ with a penalty on how far the new policy moves:
+#
+# $$\max_\theta\ \hat{\mathbb{E}}_t\left[r_t(\theta)\,\hat A_t - \beta\, \mathrm{KL}[\pi_{\theta_{old}}(\cdot|s_t), \pi_\theta(\cdot|s_t)]\right] \qquad (15)$$
+#
+# PPO-clip drops the KL term and instead removes the incentive to push $r_t$ out of $[1-\epsilon, 1+\epsilon]$:
+#
+# $$L^{CLIP}(\theta) = \hat{\mathbb{E}}_t\left[\min\big(r_t(\theta)\hat A_t,\ \mathrm{clip}(r_t(\theta), 1-\epsilon, 1+\epsilon)\,\hat A_t\big)\right] \qquad (16)$$
+#
+# with $\epsilon = 0.2$ in the paper (and SB3's default `clip_range`). Networks give log-probabilities, so the
+# ratio is $\exp(\log\pi_\theta - \log\pi_{\theta_{old}})$. Four samples, two good actions and two bad ones:
+
+# %%
+# NBVAL_CHECK_OUTPUT
+logp_old = np.log([0.50, 0.50, 0.40, 0.40])
+logp_new = np.log([0.70, 0.55, 0.20, 0.38])
+advantage = np.array([1.0, 1.0, -1.0, -1.0])
+ratio = objectives.probability_ratio(logp_new, logp_old)
+print("r_t            :", np.round(ratio, 3))
+print("r_t A_t        :", np.round(ratio * advantage, 3))
+print("L^CLIP per t   :", np.round(objectives.ppo_clip_objective(ratio, advantage, 0.2), 3))
+print(f"loss -L^CLIP   : {objectives.ppo_clip_loss(logp_new, logp_old, advantage, 0.2):.4f}")
+
+# %% [markdown]
+# The first sample's ratio 1.4 is past $1+\epsilon$: its term is capped at $1.2 \hat A_t$, and its gradient is zero,
+# so the update stops pushing that action's probability up. The third sample (a bad action whose probability
+# already halved, $r_t = 0.5 < 1-\epsilon$) is capped at $0.8 \hat A_t$ the same way. The two others are inside the
+# clip range and count in full. The whole picture, per sample, against the ratio (Schulman et al.'s Figure 1):
+
+# %%
+clip = pp.clip_objective(epsilon=0.2)
+print(clip.summary())
+clip.figure.savefig("figures/03_clip_objective.png", dpi=100)
+clip.figure
+
+# %% [markdown]
+# The $\min$ makes the objective *pessimistic*: clipping only ever removes improvement, never a loss. When the
+# ratio has moved the wrong way (left panel, $r_t < 1$ for a good action; right panel, $r_t > 1$ for a bad one),
+# the unclipped term is kept, so the update can still undo a bad step. Move $\epsilon$: at $\epsilon = 0$ each
+# update may barely change the policy; a large $\epsilon$ brings back the unconstrained surrogate.
+
+# %%
+pp.clip_panel(epsilon=0.2)
+
+# %% [markdown]
+# ## 2. DDPG's actor-critic update
+#
+# DDPG learns a deterministic actor $\mu_\phi(s)$ and a critic $Q_w(s, a)$ from transitions $(s, a, r, s')$
+# replayed from a buffer, so it can reuse old experience (off-policy). Each update (Lillicrap et al., Algorithm 1):
+#
+# 1. **Critic**: regress $Q_w(s,a)$ onto the target $y = r + \gamma\,(1 - d)\,Q_{w'}(s', \mu_{\phi'}(s'))$ by least
+#    squares, where $d = 1$ only if the episode *terminated* at $s'$ (a time-limit end keeps its bootstrap);
+#    this is the sampled Bellman expectation equation of notebook 01 for the actor's policy.
+# 2. **Actor**: climb the critic, maximise $\hat{\mathbb{E}}_s[Q_w(s, \mu_\phi(s))]$ (the deterministic policy
+#    gradient: $\nabla_\phi Q_w(s, \mu_\phi(s)) = \nabla_a Q_w(s, a)\,\nabla_\phi \mu_\phi(s)$).
+# 3. **Targets**: move the target networks $w', \phi'$ a little towards the learned ones,
+#    $\theta' \leftarrow \tau\theta + (1-\tau)\theta'$, so the regression target of step 1 changes slowly.
+#
+# The policy is deterministic, so exploration comes from noise added to its actions (Gaussian, 0.1 of the action
+# range here; see `pathrl.rl.agents`). The target and the soft update on three transitions and a two-parameter "network":
+
+# %%
+# NBVAL_CHECK_OUTPUT
+reward = np.array([1.0, 2.0, 0.5])
+next_q = np.array([10.0, 10.0, 10.0])
+terminated = np.array([False, True, False])  # the second ended the episode; the third hit the time limit
+print("y =", objectives.ddpg_target(reward, next_q, terminated, gamma=0.99))
+target = {"w": np.array([0.0, 0.0]), "b": np.array([1.0])}
+online = {"w": np.array([1.0, -2.0]), "b": np.array([0.0])}
+for step in range(1, 4):
+    target = objectives.soft_update(target, online, tau=0.1)
+    print(f"after {step} soft updates: w' = {np.round(target['w'], 4)}, b' = {np.round(target['b'], 4)}")
+
+# %% [markdown]
+# After $k$ soft updates the target has covered $1 - (1-\tau)^k$ of the way to a fixed online network, so it trails
+# the online network by about $1/\tau$ updates. SB3's DDPG uses $\tau = 0.005$ (200 updates); the Stable Baselines
+# version the papers used had $\tau = 0.001$. Move $\tau$ and watch the target follow a parameter that jumps:
+
+# %%
+soft = pp.soft_update_plot(tau=0.005)
+print(soft.summary())
+soft.figure.savefig("figures/03_soft_update.png", dpi=100)
+soft.figure
+
+# %%
+pp.soft_update_panel(tau=0.005)
+
+# %% [markdown]
+# Now the same update on real data. We train SB3's DDPG briefly on the fixed line, draw a batch from its replay
+# buffer, evaluate its networks, and compute $y$ with `objectives.ddpg_target`; then we apply
+# `objectives.soft_update` to the critic's parameters and compare it with SB3's own `polyak_update`.
+
+# %%
+import gymnasium as gym
+from pathrl.rl.agents import make_agent
+
+env = gym.make("pathrl/UnicyclePath-v0", path="line", **pf.ENV_KWARGS)
+ddpg = make_agent("ddpg", env, preset="path_following", seed=0)
+ddpg.learn(budget(2000, 500), progress_bar=True)
+update = pp.ddpg_update_on_replay(ddpg, np.random.default_rng(0), batch_size=256)
+print(update.summary())
+
+# %% [markdown]
+# The two soft updates agree to float32 rounding: SB3 computes exactly step 3. The critic loss is what step 1
+# minimises, and the actor objective is what step 2 raises.
+#
+# ## 3. PPO and DDPG on `UnicyclePath-v0`
+#
+# The robot observes the next point to follow in its own frame (Eq. 11) and chooses its forward and rotational
+# velocities; the reward is Eq. 9, at most $10 + \pi$ per step (notebook 02). Both agents use the paper's
+# networks: two hidden layers of 64 ReLU units and a bounded output (Section IV.A). Training uses the paper's
+# curriculum (notebook 04): the fixed line for the first 15 epochs, then random polylines. An *epoch* is a fixed
+# number of environment steps, and Figure 3 plots the average reward per step of the episodes that ended in each
+# epoch. This live run is small (quick mode: 100 steps per epoch; otherwise 400); the full runs come below.
+
+# %%
+live = dict(steps_per_epoch=budget(400, 100), epochs=budget(25, 25), warmup_epochs=pf.WARMUP_EPOCHS,
+            n_eval_random=budget(5, 3), n_eval_star=budget(2, 2))
+runs = {}
+for algo in ("ppo", "ddpg"):
+    runs[algo] = pf.train_run(algo, "path", curriculum=True, seed=0, progress=True, **live)
+    r = runs[algo]
+    print(f"{algo.upper()}: {r['train_steps']} steps in {r['train_seconds']:.0f} s ({r['ms_per_step']:.1f} ms/step); "
+          f"evaluation: path covered {r['metrics_random']['completion']:.2f} (random), "
+          f"{r['metrics_star']['completion']:.2f} (star)")
+
+# %%
+fig = pp.reward_curves_figure(
+    {algo.upper(): {"curriculum, seed 0": runs[algo]["epoch_reward_per_step"][None]} for algo in runs},
+    warmup_epochs=pf.WARMUP_EPOCHS, lookahead=pf.ENV_KWARGS["lookahead"],
+    title=f"live run: {live['epochs']} epochs of {live['steps_per_epoch']} steps")
+fig.savefig("figures/03_reward_curves_live.png", dpi=100)
+fig
+
+# %% [markdown]
+# PPO collects 2048 steps (SB3's `n_steps`) before each update, so a short live run gives it only a few updates;
+# DDPG updates after every step but costs several times more per step. Gaps in a curve are epochs in which no
+# episode ended. For the paper's comparison we need longer runs and several seeds: `pathrl reproduce
+# path-following` trains 40 epochs of 1000 steps for 3 seeds per configuration and commits its results to
+# `results/path_following/`. Here they are (loaded, not retrained):
+
+# %%
+full = {algo: saved_runs.find_runs(algo, "path", True) for algo in ("ppo", "ddpg")}
+if all(full.values()):
+    fig = pp.reward_curves_figure(
+        {f"{algo.upper()}, {r[0]['train_steps']} steps": {"curriculum": np.stack([x["epoch_reward_per_step"] for x in r])}
+         for algo, r in full.items()},
+        warmup_epochs=pf.WARMUP_EPOCHS, lookahead=pf.ENV_KWARGS["lookahead"],
+        title="committed full runs (results/path_following)")
+    fig.savefig("figures/03_reward_curves_full.png", dpi=100)
+    results = {f"{a}-{x['seed']}": x for a, r in full.items() for x in r}
+    classical = saved_runs.find_classical("path")
+    if classical is not None:
+        results["classical"] = classical
+    rows = pf.metrics_rows(results, configs=[("ppo", "path", True), ("ddpg", "path", True)])
+    display(fig, Markdown(pf.markdown_table(rows)))
+else:
+    print("no committed full results in results/path_following/ yet: run `pathrl reproduce path-following`")
+
+# %% [markdown]
+# The dashed line is the per-step peak $10 + \pi$ of Eq. 9: facing the target, closer than $1/\sqrt{10}$, not
+# turning. The paper found PPO above DDPG in both phases and converging much faster during the warm-up; compare
+# the two panels and the table (completion rate, cross-track error) with that claim, and with the classical
+# pure-pursuit tracker in the last rows. Notebook 04 asks what the curriculum itself contributes.
+#
+# ## Exercises
+#
+# Continue with [`exercises/03_ppo_ddpg.ipynb`](../exercises/03_ppo_ddpg.ipynb): write the PPO-clip loss
+# (Eqs. 16-17), the DDPG critic target and the soft target update yourself, on NumPy arrays; the checks compare
+# them with `pathrl.rl.objectives` on cases like the ones above.

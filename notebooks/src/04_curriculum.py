@@ -1,0 +1,200 @@
+# Source of notebooks/04_curriculum.ipynb; build with `.venv/bin/python scripts/build_notebooks.py 04_curriculum`.
+
+# %% [markdown]
+# # 04 · Curriculum learning, and the robot against a classical tracker
+#
+# **What this notebook teaches.** What a curriculum is in RL: start on an easy task, then make it harder. The
+# path-following paper first trains its robot on one fixed straight path for $n = 15$ epochs, then on random
+# polylines with sharp turns. We train DDPG with and without that warm-up, watch the learned robot drive random
+# and star-shaped paths beside a classical pure-pursuit tracker, and then take the controller's place ourselves
+# in the second formulation of the problem, `UnicyclePID-v0`, where the action is the gains of a PID path
+# controller.
+#
+# **Paper sections.** *Reinforcement Learning for Path Following*, Section III.C (curriculum learning),
+# Section II.B (the two environments; Eqs. 10-14), Section IV.B-C (Figure 3, and the paths of Figures 4 and 5).
+# Pure pursuit: Coulter, *Implementation of the Pure Pursuit Path Tracking Algorithm* (CMU-RI-TR-92-01, 1992).
+
+# %%
+%matplotlib inline
+import numpy as np
+from IPython.display import HTML, Markdown, display
+from pathrl.analysis.path_animation import animate_episodes
+from pathrl.config import budget
+from pathrl.control.pid import DEFAULT_GAINS
+from pathrl.experiments import path_following as pf
+from pathrl.experiments import saved_runs
+from pathrl.widgets import curriculum_panels as cp
+from pathrl.widgets import ppo_panels as pp
+
+# %% [markdown]
+# ## 1. The curriculum
+#
+# "We perform curriculum learning by having the agent first learn to follow a fixed path for some $n$ epochs, before
+# we change the paths to be composed of randomly generated lines" (Section III.C). The robot starts anywhere in the
+# $10 \times 10$ m field, drives to the beginning of the path, and follows it; it only ever sees the next point to
+# follow, a lookahead ahead of its progress, in its own frame (Eqs. 10-11). The three kinds of path:
+
+# %%
+fig = cp.paths_figure(np.random.default_rng(0))
+fig.savefig("figures/04_paths.png", dpi=100)
+fig
+
+# %% [markdown]
+# On the line, every episode asks the same thing: reach one point, then drive straight. The random polylines turn
+# by 60 to 150 degrees at every vertex; the star (only for evaluation) has ten short sides and ten sharp corners.
+#
+# In code the curriculum is an SB3 callback, `pathrl.rl.curriculum.PathCurriculum`: the training env starts on
+# `"line"`, and once `warmup_epochs * steps_per_epoch` environment steps are done the callback switches every
+# env's path sampler to `"random"` (the episode running at that moment finishes on its line). With
+# `warmup_epochs=0` it sets random polylines from the start: training without a curriculum. We train DDPG both ways
+# with the same seed, briefly (quick mode: 100 steps per epoch; otherwise 400):
+
+# %%
+live = dict(steps_per_epoch=budget(400, 100), epochs=budget(25, 25), warmup_epochs=pf.WARMUP_EPOCHS,
+            n_eval_random=budget(5, 3), n_eval_star=budget(3, 2))
+runs = {}
+for curriculum in (True, False):
+    runs[curriculum] = r = pf.train_run("ddpg", "path", curriculum, seed=0, progress=True, **live)
+    print(f"{pf.config_label('ddpg', 'path', curriculum)}: {r['train_steps']} steps in {r['train_seconds']:.0f} s; "
+          f"evaluation: path covered {r['metrics_random']['completion']:.2f} (random), "
+          f"{r['metrics_star']['completion']:.2f} (star)")
+
+# %%
+# NBVAL_CHECK_OUTPUT
+for curriculum, r in runs.items():
+    print(f"curriculum={curriculum}: paths switched to random polylines at env step {r['switch_step']}")
+
+# %%
+fig = pp.reward_curves_figure(
+    {"DDPG on UnicyclePath-v0, seed 0": {"curriculum": runs[True]["epoch_reward_per_step"][None],
+                                         "no curriculum": runs[False]["epoch_reward_per_step"][None]}},
+    warmup_epochs=pf.WARMUP_EPOCHS, lookahead=pf.ENV_KWARGS["lookahead"],
+    title=f"live run: {live['epochs']} epochs of {live['steps_per_epoch']} steps")
+fig.savefig("figures/04_curriculum_live.png", dpi=100)
+fig
+
+# %% [markdown]
+# During the warm-up the curriculum run earns more per step than the run on random paths: the line is an easier
+# task. That alone says nothing about the curriculum's use: what counts is how the agent does *after* the switch,
+# and on paths it never trained on. One short seed cannot tell; the committed full runs (`pathrl reproduce
+# path-following`: 40 epochs of 1000 steps, 3 seeds per configuration, PPO and DDPG) can:
+
+# %%
+configs = [("ppo", "path", True), ("ppo", "path", False), ("ddpg", "path", True), ("ddpg", "path", False)]
+full = {c: saved_runs.find_runs(*c) for c in configs}
+if all(full.values()):
+    curves = {}
+    for algo, env_key, curriculum in configs:
+        stack = np.stack([x["epoch_reward_per_step"] for x in full[(algo, env_key, curriculum)]])
+        curves.setdefault(algo.upper(), {})["curriculum" if curriculum else "no curriculum"] = stack
+    fig = pp.reward_curves_figure(curves, warmup_epochs=pf.WARMUP_EPOCHS, lookahead=pf.ENV_KWARGS["lookahead"],
+                                  title="committed full runs (results/path_following)")
+    fig.savefig("figures/04_curriculum_full.png", dpi=100)
+    results = {f"{pf.config_name(*c)}-{x['seed']}": x for c, rs in full.items() for x in rs}
+    classical = saved_runs.find_classical("path")
+    if classical is not None:
+        results["classical-path"] = classical
+    display(fig, Markdown(pf.markdown_table(pf.metrics_rows(results, configs))))
+else:
+    print("no committed full results in results/path_following/ yet: run `pathrl reproduce path-following`")
+
+# %% [markdown]
+# The paper claims the curriculum "still allows the algorithms to converge, particularly for DDPG which is more
+# brittle to converge". Read the curves after the warm-up line and the completion rates in the table: where the
+# curriculum and no-curriculum rows differ by less than their spread over seeds, the claim is not shown by these
+# runs.
+#
+# ## 2. The learned robot beside pure pursuit
+#
+# Pure pursuit steers on the circular arc through the same target point the agent sees: with the point at
+# $(x, y)$ in the robot's frame, the curvature is $\kappa = 2y / (x^2 + y^2)$ and $\omega = u\kappa$, slowing down
+# when the point is off to the side (`pathrl.control.pursuit`). It needs no training. On the evaluation paths
+# (the same seeds, so the same paths and start poses, for every method):
+
+# %%
+# NBVAL_CHECK_OUTPUT
+pursuit = pf.classical_run("path", n_eval_random=live["n_eval_random"], n_eval_star=live["n_eval_star"])
+for kind in ("random", "star"):
+    m = pursuit[f"metrics_{kind}"]
+    print(f"pure pursuit, {kind:6s}: completion rate {m['completion_rate']:.2f}, mean CTE {m['mean_cte']:.3f} m, "
+          f"max CTE {m['max_cte']:.3f} m, time to finish {m['time_to_finish']:.1f} s")
+
+# %% [markdown]
+# The animation shows the first random-polyline episode and the first star episode of DDPG trained with the
+# curriculum (the committed full run of seed 0 when there is one, else the live run above) beside pure pursuit
+# on the same path from the same start. The red arrow is the robot and its heading; the grey line the path, which
+# starts at the black triangle.
+
+# %%
+committed_rl, committed_pp = saved_runs.find_runs("ddpg", "path", True), saved_runs.find_classical("path")
+if committed_rl and committed_pp:
+    rl, classical, where = committed_rl[0], committed_pp, f"{committed_rl[0]['train_steps']} steps"
+else:
+    rl, classical, where = runs[True], pursuit, f"live, {runs[True]['train_steps']} steps"
+anim = animate_episodes(cp.comparison_episodes(rl, classical, f"DDPG ({where})", "pure pursuit"), frames=40, ncols=2)
+html = anim.to_jshtml()
+anim.figure.savefig("figures/04_episodes.png", dpi=100)
+HTML(html)
+
+# %% [markdown]
+# ## 3. Choosing the gains yourself: `UnicyclePID-v0`
+#
+# The paper's second formulation hands the steering to a PID controller and lets the agent choose its gains
+# $K = (K_p, K_i, K_d)$ at every step. A point $\epsilon$ ahead of the robot has signed cross-track error $e$; the
+# controller mixes the path's normal $V_p$ and tangent $V_f$,
+#
+# $$V_{final} = -C_K(e)\, V_p + V_f, \qquad C_K(e) = K_p e + K_i \int e\, dt + K_d \frac{de}{dt} \qquad (12)$$
+#
+# and feedback linearisation turns the point's velocity $(\dot x_p, \dot y_p)$ (along $V_{final}$, at 0.6 m/s) into
+# the unicycle's
+#
+# $$u = \dot x_p \cos\theta + \dot y_p \sin\theta, \qquad \omega = \frac{-\dot x_p \sin\theta + \dot y_p \cos\theta}{\epsilon} \qquad (13, 14)$$
+#
+# The env's actions are in $[-1, 1]^3$, mapped linearly onto $K_p \in [0, 5]$, $K_i \in [0, 2]$, $K_d \in [0, 1]$;
+# `cp.pid_rollout` maps the gains you choose back onto actions and runs one episode with them held fixed:
+
+# %%
+# NBVAL_CHECK_OUTPUT
+for kp in (0.0, 0.5, 1.0, 2.0, 5.0):
+    m, _ = cp.pid_rollout(kp, 0.0, 0.0, path="star", seed=0)
+    print(f"K = ({kp:.1f}, 0, 0): finished {m['finished']}, mean CTE {m['mean_cte']:.4f} m, "
+          f"max CTE {m['max_cte']:.4f} m, {m['length']} steps")
+
+# %% [markdown]
+# With $K_p = 0$ the point only moves along the path's tangent: after each corner it keeps whatever offset it had,
+# and the error never shrinks. Any $K_p > 0$ pulls it back, faster the larger $K_p$. The fixed gains of the
+# classical baseline, `DEFAULT_GAINS` $= (5, 0, 0.3)$, were chosen on 20 random polylines. Try others (live in
+# JupyterLab); the shaded part of the right plot is the drive to the path's start:
+
+# %%
+metrics, fig = cp.pid_rollout(*DEFAULT_GAINS, path="star", seed=0)
+print(f"K = {DEFAULT_GAINS}: mean CTE {metrics['mean_cte']:.4f} m, time to finish {metrics['time_to_finish']:.1f} s")
+fig.savefig("figures/04_pid_rollout.png", dpi=100)
+fig
+
+# %%
+cp.pid_panel(path="star", seed=0)
+
+# %% [markdown]
+# An RL agent on this env has an easier job than on `UnicyclePath-v0` (the controller already steers towards the
+# path) but also less freedom: it cannot go faster than 0.6 m/s or cut a corner on purpose. The committed results
+# compare PPO and DDPG choosing gains, with and without the curriculum, against the fixed gains:
+
+# %%
+configs_pid = [("ppo", "pid", True), ("ppo", "pid", False), ("ddpg", "pid", True), ("ddpg", "pid", False)]
+full_pid = {c: saved_runs.find_runs(*c) for c in configs_pid}
+results = {f"{pf.config_name(*c)}-{x['seed']}": x for c, rs in full_pid.items() for x in rs}
+fixed = saved_runs.find_classical("pid")
+if fixed is not None:
+    results["classical-pid"] = fixed
+if results:
+    display(Markdown(pf.markdown_table(pf.metrics_rows(results, configs_pid))))
+else:
+    print("no committed full results in results/path_following/ yet: run `pathrl reproduce path-following`")
+
+# %% [markdown]
+# ## Exercises
+#
+# Continue with [`exercises/04_curriculum.ipynb`](../exercises/04_curriculum.ipynb): compute what the robot sees,
+# the lookahead targets on a path (Eq. 10) and their coordinates in the robot's frame (Eq. 11), the observation
+# that stays the same while the curriculum changes the paths.
