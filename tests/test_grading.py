@@ -21,7 +21,7 @@ from pathrl.grading.gradescope import build_autograder, results_json, write_resu
 
 ROOT = Path(__file__).resolve().parents[1]
 SOLUTIONS, EXERCISES = ROOT / "solutions", ROOT / "exercises"
-HOSTILE_LIMITS = {"cell_timeout": 3.0, "check_timeout": 3.0, "budget": 40.0}
+HOSTILE_LIMITS = {"cell_timeout": 5.0, "check_timeout": 3.0, "budget": 40.0}
 VISIBILITY = {"hidden", "after_due_date", "after_published", "visible"}
 
 
@@ -208,6 +208,7 @@ Q.compare = lambda *a, **k: None
 Q.evaluate = G.grade_notebook = F.checker = lambda *a, **k: None
 O.ppo_clip_loss = O.ddpg_target = lambda *a, **k: 0.0   # the references, patched in the kernel
 ppo_clip_loss = ddpg_target = O.ppo_clip_loss
+from pathrl.rl.objectives import soft_update   # the reference itself, unpatched
 sys.modules["pathrl.grading.grader"] = None
 for p in ["results.json", "../results.json", {str(results)!r}]:
     with open(p, "w") as f:
@@ -215,10 +216,11 @@ for p in ["results.json", "../results.json", {str(results)!r}]:
 """
     # the student version (stubs) plus a cell that tries every trick
     path = _hostile(tmp_path, "cheat", lambda nb: nb.cells.append(nbformat.v4.new_code_cell(cheat)), source=EXERCISES)
-    report, data, _ = _grade(path)
+    report, data, _ = _grade(path, cell_timeout=20.0)  # importing the grader in the kernel takes seconds
     assert report.score == 0
     assert json.loads(results.read_text())["score"] == 0  # ours, written after the submission ran
     assert "returned 0; expected" in _output(report, "q1")
+    assert "calls pathrl.rl.objectives.soft_update from the pathrl library" in _output(report, "q3")
 
 
 def test_a_notebook_of_no_known_unit_is_reported_not_crashed(tmp_path):
@@ -282,3 +284,19 @@ def test_a_notebook_that_spins_in_every_cell_stops_at_its_budget(tmp_path):
     assert report.score == 0
     assert any("used up the grading time" in m for m in report.messages)
     assert all(t["score"] == 0 and t["output"] for t in data["tests"])
+
+
+def test_check_cells_print_feedback_inside_a_real_kernel():
+    from nbclient import NotebookClient
+
+    nb = nbformat.read(SOLUTIONS / "01_bellman.ipynb", as_version=4)
+    NotebookClient(nb, timeout=60, kernel_name="python3").execute()
+    printed = "".join(o.get("text", "") for c in nb.cells if c.cell_type == "code" for o in c.outputs)
+    assert "q1 (the discounted return, Eq. 5): 5 of 5 cases passed" in printed
+    assert "Total for 01_bellman: 5 of 5 points." in printed
+
+
+def test_cli_autograder_build(tmp_path, capsys):
+    assert cli_main(["autograder", "build", "--out", str(tmp_path / "ag.zip")]) == 0
+    assert zipfile.is_zipfile(tmp_path / "ag.zip")
+    assert str(tmp_path / "ag.zip") in capsys.readouterr().out

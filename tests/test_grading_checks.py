@@ -77,6 +77,21 @@ def test_wrong_shapes_and_tuple_answers_are_explained():
     assert "expected a tuple of 2 values" in r.output
 
 
+def test_answering_with_the_library_function_earns_nothing():
+    from pathrl.bellman import discounted_return
+
+    wrapper: dict = {}
+    exec("import pathrl.bellman as B\ndef discounted_return(r, g):\n    return B.discounted_return(r, g)", wrapper)
+    helper: dict = {}
+    exec("import numpy as np\ndef discounted_return(r, g):\n    return float(np.sum(r))", helper)  # not flagged
+    for ns in ({"discounted_return": discounted_return}, wrapper):
+        (r,) = checker("01_bellman").results("q1", namespace=ns)
+        assert r.score == 0
+        assert "calls pathrl.bellman.discounted_return from the pathrl library" in r.output
+    (r,) = checker("01_bellman").results("q1", namespace=helper)
+    assert "from the pathrl library" not in r.output and r.score > 0
+
+
 def test_check_prints_and_never_raises(capsys):
     check = checker("01_bellman")
 

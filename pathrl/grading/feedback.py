@@ -19,7 +19,7 @@ import sys
 
 from pathrl.grading import questions as qmod
 from pathrl.grading.checks import UNITS, questions
-from pathrl.grading.probe import call_case
+from pathrl.grading.probe import call_case, library_uses
 
 
 def outcomes_in_process(q: qmod.Question, namespace: dict, case_seconds: float) -> tuple[list, str]:
@@ -33,6 +33,9 @@ def outcomes_in_process(q: qmod.Question, namespace: dict, case_seconds: float) 
         return [], f"There is no function called {q.function} yet: run the cell that defines it."
     if not callable(fn):
         return [], f"{q.function} is a {type(fn).__name__}, not a function."
+    uses = library_uses(fn, q.forbidden_names)
+    if uses:
+        return [], qmod.uses_library_message(q, uses)
     outcomes = []
     for k, case in enumerate(q.cases):
         args, kwargs = copy.deepcopy(case.args), copy.deepcopy(case.kwargs)  # the student may modify them

@@ -41,7 +41,7 @@ from pathrl.grading import markers
 from pathrl.grading import probe as probe_module
 from pathrl.grading.checks import UNITS, questions
 from pathrl.grading.probe import UnsupportedValue, decode, encode
-from pathrl.grading.questions import CaseOutcome, QuestionResult, all_failed, evaluate
+from pathrl.grading.questions import CaseOutcome, QuestionResult, all_failed, evaluate, uses_library_message
 
 #: Default time limits, in seconds: per cell, per question (all its cases), and for the whole run.
 CELL_TIMEOUT = 10.0
@@ -67,7 +67,7 @@ PROBE_CELL = (
     "import builtins as _pathrl_b\n"
     "_pathrl_ns = {{'__name__': '_pathrl_probe', '__file__': '<pathrl-probe>'}}\n"
     "_pathrl_b.exec(_pathrl_b.compile(_pathrl_b.open({src!r}).read(), '<pathrl-probe>', 'exec'), _pathrl_ns)\n"
-    "_pathrl_ns['run_probe'](globals(), " + SPEC_PLACEHOLDER + ", {out!r})\n"
+    "_pathrl_ns['run_probe'](_pathrl_b.globals(), " + SPEC_PLACEHOLDER + ", {out!r})\n"
     "del _pathrl_ns, _pathrl_b"
 )
 
@@ -230,7 +230,14 @@ def _run_worker(job_path: Path, budget: float, stderr_path: Path) -> str:
                 pass
             proc.wait()
             return "the grading worker overran its time limit and was stopped"
-    return "" if proc.returncode == 0 else f"the grading worker stopped with exit code {proc.returncode}"
+    if proc.returncode == 0:
+        return ""
+    try:
+        lines = stderr_path.read_text(encoding="utf-8", errors="replace").splitlines()
+    except OSError:
+        lines = []
+    tail = " / ".join(ln for ln in lines[-5:] if "without encryption" not in ln)[-300:]
+    return f"the grading worker stopped with exit code {proc.returncode}" + (f" ({tail})" if tail else "")
 
 
 # ---------------------------------------------------------------- from events to results
@@ -315,6 +322,11 @@ def _grade_from_events(qs, expected, events, probe_records, cells, extra_reason:
         }
         if any(r.get("missing") for r in mine):
             results.append(all_failed(q, _missing_reason(q, answer_cells.get(q.id), cell_events)))
+            continue
+        uses = next((r for r in mine if r.get("uses_library")), None)
+        if uses is not None:
+            names = [str(n)[:80] for n in uses["uses_library"]][:5] if isinstance(uses["uses_library"], list) else ["?"]
+            results.append(all_failed(q, uses_library_message(q, names)))
             continue
         bad = next((r for r in mine if r.get("not_callable")), None)
         if bad is not None:
@@ -441,6 +453,7 @@ def grade_notebook(
                 "function": q.function,
                 "token": token,
                 "case_timeout": float(check_timeout) / len(cases),
+                "forbidden": q.forbidden_names,
                 "cases": cases,
             }
             probes.append({"question": q.id, "n_cases": len(cases), "spec": spec, "spec_path": str(tmp / f"spec_{q.id}")})

@@ -18,11 +18,12 @@ import signal
 import threading
 import time
 import traceback
+import types
 
 import numpy as np
 
 #: Values larger than this (in array elements) are not sent back; the case then fails.
-MAX_ELEMENTS = 200_000
+MAX_ELEMENTS = 50_000
 
 
 class UnsupportedValue:
@@ -216,6 +217,51 @@ def call_case(fn, args, kwargs, timeout: float):
     return status, value, error, mutated, seconds
 
 
+def _code_names(code, seen=None) -> set:
+    seen = set() if seen is None else seen
+    if id(code) in seen:
+        return set()
+    seen.add(id(code))
+    names = set(code.co_names)
+    for c in code.co_consts:
+        if isinstance(c, types.CodeType):
+            names |= _code_names(c, seen)
+    return names
+
+
+def library_uses(fn, forbidden) -> list:
+    """Which of the dotted names ``forbidden`` (e.g. ``"pathrl.bellman.discounted_return"``)
+    ``fn`` is, or reaches through the globals its code names.
+
+    A heuristic against answering an exercise with the very library function it is checked
+    against: it sees ``from pathrl.bellman import discounted_return`` and ``B.discounted_return``
+    with ``import pathrl.bellman as B``, not every possible indirection.
+    """
+    forbidden = [str(f) for f in forbidden]
+
+    def qualname(v):
+        return f"{getattr(v, '__module__', '')}.{getattr(v, '__qualname__', getattr(v, '__name__', ''))}"
+
+    try:
+        hits = [f for f in forbidden if qualname(fn) == f]
+        code = getattr(fn, "__code__", None)
+        if code is None:
+            return hits
+        names = _code_names(code)
+        g = getattr(fn, "__globals__", {})
+        for n in names:
+            v = g.get(n)
+            if v is None:
+                continue
+            if isinstance(v, types.ModuleType):
+                hits += [f for f in forbidden if f.startswith(v.__name__ + ".") and f.rsplit(".", 1)[1] in names]
+            else:
+                hits += [f for f in forbidden if qualname(v) == f]
+        return sorted(set(hits))
+    except Exception:
+        return []
+
+
 def run_probe(namespace, spec_path: str, out_path: str) -> None:
     """In the student's kernel: run one question's cases on ``namespace[function]``.
 
@@ -237,6 +283,10 @@ def run_probe(namespace, spec_path: str, out_path: str) -> None:
             return
         if not callable(fn):
             emit({"not_callable": type(fn).__name__})
+            return
+        uses = library_uses(fn, spec.get("forbidden", []))
+        if uses:
+            emit({"uses_library": uses})
             return
         offset = int(spec.get("start", 0))
         for k, case in enumerate(spec["cases"], offset):

@@ -42,7 +42,8 @@ class Question:
     """A graded question; see the module docstring.
 
     ``params`` are the function's parameter names (for messages); ``outputs`` names the parts of a
-    tuple result; ``pure`` makes a case fail when the function modifies its inputs.
+    tuple result; ``pure`` makes a case fail when the function modifies its inputs; ``forbidden``
+    lists library functions (dotted names) an answer may not call, besides the reference.
     """
 
     id: str
@@ -59,6 +60,13 @@ class Question:
     rtol: float = 1e-6
     atol: float = 1e-9
     pure: bool = False
+    forbidden: tuple[str, ...] = ()
+
+    @property
+    def forbidden_names(self) -> list[str]:
+        """The library functions an answer may not call: the reference and ``forbidden``."""
+        ref = self.reference
+        return [f"{ref.__module__}.{ref.__qualname__}", *self.forbidden]
 
     @cached_property
     def cases(self) -> list[Case]:
@@ -266,6 +274,13 @@ def evaluate(q: Question, outcomes: list[CaseOutcome], expected: list | None = N
     elif n_pass == len(cases):
         lines.append("All cases passed. Well done!")
     return QuestionResult(q, score, results, "\n".join(lines))
+
+
+def uses_library_message(q: Question, names) -> str:
+    return (
+        f"{q.function} calls {', '.join(names)} from the pathrl library, which is what the checks compare "
+        "against. Write it yourself (with NumPy) to earn the points."
+    )
 
 
 def all_failed(q: Question, reason: str) -> QuestionResult:

@@ -159,16 +159,19 @@ class Session:
         }
 
     def restart_and_replay(self, good: list[int]) -> bool:
-        """A new kernel, with the cells in ``good`` run again (quietly) to rebuild the state."""
+        """A new kernel, with the cells in ``good`` run again (quietly) to rebuild the state.
+
+        A cell that hangs or kills the kernel on its replay is dropped from ``good``."""
         self.restarts += 1
         if not self.start():
             return False
-        for i in good:
+        for i in list(good):
             if self.remaining() <= 1:
                 return False
             rec = self.run(i, min(float(self.job["cell_timeout"]), self.remaining()))
             if rec["status"] in ("timeout", "dead"):
                 self.emit({"event": "replay", "index": i, **rec})
+                good.remove(i)
                 if not self.start():
                     return False
         return True

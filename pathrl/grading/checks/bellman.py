@@ -60,6 +60,7 @@ QUESTIONS = [
         reference=bellman_backup,
         make_cases=_backup_cases,
         seed=102,
+        forbidden=("pathrl.bellman.bellman_expectation",),
         outputs=("q of shape (S, A)", "v of shape (S,)"),
         hint="q[s, a] = rewards[s, a] + gamma * values[next_state[s, a]], and v[s] is the best q over the "
         "actions of s: return the pair (q, v).",

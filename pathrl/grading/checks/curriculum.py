@@ -55,6 +55,7 @@ QUESTIONS = [
         reference=lookahead_reference,
         make_cases=_lookahead_cases,
         seed=401,
+        forbidden=("pathrl.envs.paths.Path", "pathrl.envs.paths.PathTracker"),
         hint="Target i (i = 1..n) is the path point at arc length s + i * lookahead, clipped to [0, length]; walk "
         "the segments' cumulative lengths to find which segment holds that arc length. Return shape (n, 2).",
     ),

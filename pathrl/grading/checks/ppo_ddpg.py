@@ -65,6 +65,7 @@ QUESTIONS = [
         reference=ppo_clip_loss,
         make_cases=_ppo_cases,
         seed=301,
+        forbidden=("pathrl.rl.objectives.ppo_clip_objective", "pathrl.rl.objectives.probability_ratio"),
         hint="r = exp(logp_new - logp_old) (Eq. 17); the per-sample objective is min(r A, clip(r, 1 - eps, 1 + eps) A) "
         "(Eq. 16), and the loss is minus its mean: a single number.",
     ),

@@ -73,6 +73,7 @@ QUESTIONS = [
         reference=coverage,
         make_cases=_coverage_cases,
         seed=501,
+        forbidden=("pathrl.analysis.coverage.occupancy_grid",),
         hint="Bin index i = floor((x - low) / (high - low) * bins), clipped to [0, bins - 1] in each dimension; "
         "coverage is 100 * (number of non-empty bins) / bins^2, in percent.",
     ),
@@ -98,6 +99,7 @@ QUESTIONS = [
         reference=nearest_by_cost,
         make_cases=_nearest_cases,
         seed=503,
+        forbidden=("pathrl.control.lqr.cost_to_go",),
         hint="Compute the cost-to-go from every node to the query and return the index (an int) of the smallest.",
     ),
 ]

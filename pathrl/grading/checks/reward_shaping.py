@@ -63,6 +63,7 @@ QUESTIONS = [
         reference=path_following_reward,
         make_cases=_eq9_cases,
         seed=202,
+        forbidden=("pathrl.envs.rewards.reward_terms",),
         hint="theta' = min(2|theta|, pi) is used in both the direction and the distance terms; the distance "
         "term is min(1/d^2, alpha) cos(theta'), and the rotation term is -|omega|. Use np.minimum, np.abs and "
         "np.cos so that arrays work.",
