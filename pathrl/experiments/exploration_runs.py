@@ -1,0 +1,107 @@
+"""The runs of ``pathrl reproduce exploration`` (the PPS paper's Table 2 and Figure 3), read back.
+
+:func:`pathrl.experiments.exploration.reproduce` writes one ``<job>.json`` (+ ``.npz``) per
+finished run and the tables only when every run is done. The full reproduction (11 seeds x 7
+methods x 1e5 steps) runs for hours, so :func:`load_comparison` reads whatever runs have finished,
+and :class:`Comparison` says what is there. :func:`run_live` runs a small reproduction now, in a
+temporary folder, and reads it back the same way. Nothing here trains except :func:`run_live`.
+"""
+
+from __future__ import annotations
+
+import json
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from pathrl._checks import check_int
+from pathrl.experiments.exploration import reproduce, summarize
+from pathrl.experiments.runner import load_result
+
+#: Where ``pathrl reproduce exploration`` writes by default, inside the repository.
+RESULTS_DIR = Path(__file__).resolve().parents[2] / "results" / "exploration"
+
+#: The json files of a reproduction folder that are not runs.
+_NOT_RUNS = ("summary", "sessions")
+
+
+@dataclass
+class Comparison:
+    """The finished runs of an exploration reproduction found in ``folder``: ``results`` maps each
+    job name (e.g. ``"sac-es-s03"``) to its result, ``rows`` is
+    :func:`pathrl.experiments.exploration.summarize` of them (one row per method, in Table 2's
+    order), ``planned`` the number of runs the reproduction plans (``None`` if unknown)."""
+
+    folder: str
+    results: dict
+    planned: int | None = None
+    rows: list = field(init=False)
+
+    def __post_init__(self):
+        self.rows = summarize(self.results)
+
+    @property
+    def steps(self) -> list[int]:
+        """The env-step budgets of the runs (one value when the folder holds one reproduction)."""
+        return sorted({int(r["steps"]) for r in self.results.values()})
+
+    def row(self, algo: str, exploring_starts: bool = False) -> dict | None:
+        """The summary row of ``(algo, exploring_starts)``, or None if it has no finished run."""
+        for r in self.rows:
+            if r["algo"] == algo and r["exploring_starts"] == exploring_starts:
+                return r
+        return None
+
+    def status(self) -> str:
+        """What is there: how many runs of how many, at which budget, and per method."""
+        if not self.results:
+            return (f"{self.folder}: no finished runs yet. `pathrl reproduce exploration --jobs 2` writes them "
+                    "(resumable; the paper's 11 seeds x 7 methods x 1e5 steps take many CPU-hours).")
+        planned = f" of {self.planned}" if self.planned else ""
+        per = ", ".join(f"{r['method']} {r['runs']}" for r in self.rows)
+        steps = " / ".join(f"{s:,}" for s in self.steps)
+        return (f"{self.folder}: {len(self.results)}{planned} runs finished, {steps} env steps each; "
+                f"runs per method: {per}")
+
+
+def _planned(folder: Path) -> int | None:
+    """Runs the reproduction in ``folder`` plans, from its summary.json (None if there is none)."""
+    try:
+        return int(json.loads((folder / "summary.json").read_text())["total_jobs"])
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+
+
+def load_comparison(folder=None, planned: int | None = None) -> Comparison:
+    """Every finished run in ``folder`` (default :data:`RESULTS_DIR`; each ``<job>.json`` with its
+    ``.npz``, as :func:`pathrl.experiments.runner.save_result` writes them), as a :class:`Comparison`.
+
+    A missing or empty folder gives a Comparison with no runs (its ``status()`` says so), and an
+    unfinished or unreadable run is skipped, so a reproduction still running can be looked at.
+    ``planned`` defaults to the ``total_jobs`` of the folder's summary.json, if any.
+    """
+    folder = Path(RESULTS_DIR if folder is None else folder)
+    results = {}
+    if folder.is_dir():
+        for path in sorted(folder.glob("*.json")):
+            if path.stem in _NOT_RUNS:
+                continue
+            result = load_result(folder, path.stem)
+            if isinstance(result, dict) and "algo" in result and "occupancy" in result:
+                results[path.stem] = result
+    if planned is None:
+        planned = _planned(folder)
+    return Comparison(str(folder), results, planned)
+
+
+def run_live(seeds: int = 1, steps: int = 300, methods=None, progress: bool = True) -> Comparison:
+    """A small reproduction, run now: :func:`pathrl.experiments.exploration.reproduce` with ``seeds``
+    seeds of ``steps`` env steps for ``methods`` (default: the paper's seven), in one process, in
+    a temporary folder that is read back (:func:`load_comparison`) and deleted."""
+    seeds = check_int("seeds", seeds, low=1)
+    steps = check_int("steps", steps, low=100)
+    with tempfile.TemporaryDirectory(prefix="pathrl-live-") as out:
+        summary = reproduce(seeds=seeds, steps=steps, jobs=1, out=out, methods=methods, progress=progress)
+        comp = load_comparison(out, planned=summary["total_jobs"])
+    comp.folder = f"live run ({seeds} seed{'s' if seeds > 1 else ''} x {steps} steps)"
+    return comp
