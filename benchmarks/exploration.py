@@ -47,7 +47,8 @@ def reproduction_time(results: Path) -> str:
     lines = [
         f"full reproduction in {results}: {summary['finished_jobs']}/{summary['total_jobs']} jobs, "
         f"{summary['seeds']} seeds x {summary['steps']} steps",
-        f"  wall time: {sum(s['wall_seconds'] for s in sessions) / 3600:.2f} h over {len(sessions)} session(s); "
+        f"  wall time: {summary.get('busy_wall_seconds', 0.0) / 3600:.2f} h with jobs running "
+        f"({sum(s['wall_seconds'] for s in sessions) / 3600:.2f} h in {len(sessions)} completed session(s)); "
         f"job time: {sum(j['wall_seconds'] for j in jobs) / 3600:.2f} CPU-h",
     ]
     for key, secs in sorted(per_method.items()):

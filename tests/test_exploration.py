@@ -22,7 +22,13 @@ from pathrl.analysis.evaluation import (
 )
 from pathrl.envs.double_integrator import DoubleIntegratorEnv
 from pathrl.envs.rewards import G1, G2
-from pathrl.experiments.exploration import _check_resumable, _grid_points, make_jobs, method_label
+from pathrl.experiments.exploration import (
+    _check_resumable,
+    _grid_points,
+    busy_seconds,
+    make_jobs,
+    method_label,
+)
 from pathrl.experiments.runner import Job, load_result
 from pathrl.rl.agents import make_agent
 from pathrl.rl.callbacks import EpisodeEvaluator, StateRecorder
@@ -129,6 +135,13 @@ def test_resume_refuses_results_made_with_other_settings(tmp_path):
     with pytest.raises(ValueError, match="another --out"):
         _check_resumable([Job("ppo-s00", "m:f", {"steps": 100})], tmp_path)
     _check_resumable([Job("ppo-s00", "m:f", {"steps": 99})], tmp_path)
+
+
+def test_busy_seconds_is_the_union_of_job_intervals():
+    runs = {"a": {"started_at": 0.0, "finished_at": 10.0}, "b": {"started_at": 5.0, "finished_at": 12.0},
+            "c": {"started_at": 100.0, "finished_at": 101.0}, "d": None}
+    assert busy_seconds(runs) == pytest.approx(13.0)
+    assert busy_seconds({}) == 0.0
 
 
 def test_grid_points_rebuild_the_occupancy_grid():

@@ -137,7 +137,7 @@ def run_online(
     recorder = StateRecorder()
     schedule = evaluation_schedule(steps // EPISODE_STEPS, n_eval, eval_spacing)
     evaluator = EpisodeEvaluator(lambda m: evaluate_episode(m, eval_env), schedule)
-    t0 = time.perf_counter()
+    started_at, t0 = time.time(), time.perf_counter()
     model.learn(steps, callback=[recorder, evaluator], progress_bar=progress)
     seconds = time.perf_counter() - t0
     return {
@@ -152,6 +152,8 @@ def run_online(
         "episode_returns": np.asarray(evaluator.episode_returns),
         "train_seconds": seconds,
         "seconds_per_step": seconds / steps,
+        "started_at": started_at,
+        "finished_at": time.time(),
     }
 
 
@@ -185,7 +187,7 @@ def run_pps(
 
     steps = check_int("steps", steps, low=EPISODE_STEPS)
     finetune_steps = check_int("finetune_steps", finetune_steps, low=0)
-    t0 = time.perf_counter()
+    started_at, t0 = time.time(), time.perf_counter()
     dataset = grow_lqr_rrt(steps, seed=seed, horizon=horizon, progress=progress)
     rrt_seconds = time.perf_counter() - t0
     model = make_pps_agent(len(dataset), seed=seed, preset=preset, extra_buffer=finetune_steps)
@@ -196,19 +198,16 @@ def run_pps(
     )
     eval_env = _eval_env()
     evaluations: list[dict] = []
-    checkpoints: list[int] = []
-    if not finetune_steps:
-        # the checkpoints sit where online SAC's evaluation episodes would: eval_spacing episodes
-        # (of EPISODE_STEPS gradient steps each) apart, the last one at the end.
-        schedule = evaluation_schedule(max(1, n_grad // EPISODE_STEPS), n_eval, eval_spacing)
-        last = schedule[-1]
-        checkpoints = [n_grad - (last - e) * EPISODE_STEPS for e in schedule]
+    # the checkpoints sit where online SAC's evaluation episodes would: eval_spacing episodes
+    # (of EPISODE_STEPS gradient steps each) apart, the last one at the end.
+    schedule = evaluation_schedule(max(1, n_grad // EPISODE_STEPS), n_eval, eval_spacing)
+    checkpoints = [n_grad - (schedule[-1] - e) * EPISODE_STEPS for e in schedule] if n_grad else []
 
     def on_checkpoint(m, step):
         evaluations.append({**evaluate_episode(m, eval_env), "gradient_step": step})
 
     t1 = time.perf_counter()
-    train_offline(model, n_grad, checkpoints, on_checkpoint if checkpoints else None, progress=progress)
+    train_offline(model, n_grad, checkpoints, on_checkpoint, progress=progress)
     train_seconds = time.perf_counter() - t1
     episode_returns: list[float] = []
     if finetune_steps:
@@ -220,7 +219,11 @@ def run_pps(
         t2 = time.perf_counter()
         finetune(model, env, finetune_steps, callback=evaluator, progress=progress)
         train_seconds += time.perf_counter() - t2
+        offline = _score_fields(evaluations) if evaluations else {}
+        offline_fields = {"offline_" + k: v for k, v in offline.items() if k in ("score", "n_g2", "reaches_g2")}
         evaluations, episode_returns = evaluator.results, evaluator.episode_returns
+    else:
+        offline_fields = {}
     return {
         "algo": "pps_ft" if finetune_steps else "pps",
         "exploring_starts": False,
@@ -232,9 +235,12 @@ def run_pps(
         **_coverage_fields(dataset.next_states, steps),
         **_score_fields(evaluations),
         "episode_returns": np.asarray(episode_returns, dtype=np.float64),
+        **offline_fields,
         "rrt_seconds": rrt_seconds,
         "train_seconds": train_seconds,
         "seconds_per_step": (rrt_seconds + train_seconds) / steps,
+        "started_at": started_at,
+        "finished_at": time.time(),
     }
 
 
@@ -391,6 +397,19 @@ def summarize(results: dict) -> list[dict]:
             }
         )
     return rows
+
+
+def busy_seconds(results: dict) -> float:
+    """Wall time during which at least one job ran: the length of the union of the jobs'
+    ``[started_at, finished_at]`` intervals. Unlike a session's clock it survives interrupted
+    sessions, and it leaves out the pauses between resumed ones."""
+    spans = sorted((r["started_at"], r["finished_at"]) for r in results.values() if r and "started_at" in r)
+    total, end = 0.0, -np.inf
+    for a, b in spans:
+        if b > end:
+            total += b - max(a, end)
+            end = b
+    return float(total)
 
 
 def _write_csv(path: Path, rows: list[dict], fields: list[str]) -> None:
@@ -555,6 +574,7 @@ def write_outputs(results: dict, out, steps: int, n_seeds: int) -> dict:
         "total_jobs": len(results),
         "job_seconds": float(sum(r.get("wall_seconds", 0.0) for r in results.values() if r is not None)),
         "session_wall_seconds": float(sum(s["wall_seconds"] for s in sessions)),
+        "busy_wall_seconds": busy_seconds(results),
         "sessions": sessions,
     }
     (out / "summary.json").write_text(json.dumps(summary, indent=1))
