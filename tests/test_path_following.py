@@ -12,12 +12,14 @@ from stable_baselines3 import DDPG, PPO
 import pathrl  # noqa: F401
 from pathrl.analysis.path_metrics import (
     PEAK_REWARD,
+    EpochEvaluator,
     EpochRewardRecorder,
     on_path_ceiling,
     run_episode,
     summarize,
 )
 from pathrl.control.pursuit import PurePursuit
+from pathrl.envs.paths import fixed_line
 from pathrl.experiments import path_following as pf
 
 
@@ -57,6 +59,27 @@ def test_recorder_leaves_nan_for_epochs_without_an_episode_end():
     ep = rec.epochs(12)
     assert np.isnan(ep["reward_per_step"][ep["n_episodes"] == 0]).all()
     assert (ep["n_episodes"] == 0).sum() >= 3
+
+
+def test_epoch_evaluator_runs_deterministic_episodes_on_the_phase_path():
+    def run():
+        env = gym.make("pathrl/UnicyclePath-v0", path="random", max_episode_steps=30)
+        model = PPO("MlpPolicy", env, n_steps=64, batch_size=32, n_epochs=1, seed=2, device="cpu")
+        eval_env = gym.make("pathrl/UnicyclePath-v0", path="random", max_episode_steps=30).unwrapped
+        ev = EpochEvaluator(50, eval_env, seeds=[5, 6], path_of=lambda: "line")
+        model.learn(128, callback=ev)
+        return ev, eval_env
+
+    ev, eval_env = run()
+    assert len(ev.records) == 2  # epochs ended at steps 50 and 100
+    np.testing.assert_array_equal(eval_env.path.points, fixed_line().points)
+    ep = ev.epochs()
+    assert ep["reward_per_step"].shape == (2,) and np.isfinite(ep["reward_per_step"]).all()
+    assert ev.cpu_seconds > 0
+    again, _ = run()
+    np.testing.assert_array_equal(again.epochs()["reward_per_step"], ep["reward_per_step"])
+    with pytest.raises(ValueError, match="seeds"):
+        EpochEvaluator(10, eval_env, seeds=[])
 
 
 def test_the_same_seed_gives_the_same_path_and_pose_in_both_envs():
@@ -135,7 +158,7 @@ def test_quick_reproduction_through_the_cli(tmp_path):
     assert "pure pursuit (UnicyclePath)" in set(star.method)
     assert star.loc[star.method == "pure pursuit (UnicyclePath)", "completion_rate"].item() == 1.0
     readme = (out / "README.md").read_text()
-    assert "Wall time" in readme and "--quick" in readme
+    assert "Wall time" in readme and "pathrl reproduce path-following --quick" in readme
     job = json.loads(next(out.glob("ddpg-path-curriculum-*.json")).read_text())
     assert job["switch_step"] == 15 * pf.settings()["steps_per_epoch"]
     assert len(job["arrays"]) > 0

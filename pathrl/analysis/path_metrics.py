@@ -13,6 +13,9 @@
 
 from __future__ import annotations
 
+import time
+import warnings
+
 import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback
 
@@ -32,11 +35,14 @@ def on_path_ceiling(lookahead: float, alpha: float = ALPHA) -> float:
     return float(np.pi + min(1.0 / lookahead**2, alpha))
 
 
+EPISODE_KEYS = ("reward_per_step", "ret", "completion", "finished", "left_field")
+
+
 class EpochRewardRecorder(BaseCallback):
     """Per-episode records during training, grouped into epochs of ``steps_per_epoch`` env steps.
 
     ``episodes`` is a list of dicts (``end_step``, ``ret``, ``length``, ``reward_per_step``,
-    ``completion``, ``finished``); :meth:`epochs` groups them. Works with PPO and the off-policy
+    ``completion``, ``finished``, ``left_field``); :meth:`epochs` groups them. Works with PPO and the off-policy
     algorithms alike (it reads ``rewards``, ``dones`` and ``infos`` of every vectorised step).
     """
 
@@ -68,13 +74,14 @@ class EpochRewardRecorder(BaseCallback):
                     reward_per_step=float(self._ret[i] / length),
                     completion=float(info.get("completion", np.nan)),
                     finished=bool(info.get("finished", False)),
+                    left_field=bool(info.get("left_field", False)),
                 )
             )
             self._ret[i], self._len[i] = 0.0, 0
         return True
 
     def epochs(self, n_epochs: int | None = None) -> dict[str, np.ndarray]:
-        """Per epoch: ``reward_per_step``, ``ret``, ``completion``, ``finished`` (means over the
+        """Per epoch: ``reward_per_step``, ``ret``, ``completion``, ``finished``, ``left_field`` (means over the
         episodes that ended in it; NaN if none did) and ``n_episodes``. ``n_epochs`` defaults to
         the epochs begun so far.
 
@@ -82,16 +89,56 @@ class EpochRewardRecorder(BaseCallback):
         """
         if n_epochs is None:  # every epoch begun so far
             n_epochs = -(-int(self.num_timesteps) // self.steps_per_epoch)
-        out = {k: np.full(n_epochs, np.nan) for k in ("reward_per_step", "ret", "completion", "finished")}
+        out = {k: np.full(n_epochs, np.nan) for k in EPISODE_KEYS}
         out["n_episodes"] = np.zeros(n_epochs, dtype=int)
         idx = np.array([(ep["end_step"] - 1) // self.steps_per_epoch for ep in self.episodes], dtype=int)
         for e in range(n_epochs):
             eps = [ep for ep, i in zip(self.episodes, idx) if i == e]
             out["n_episodes"][e] = len(eps)
-            for k in ("reward_per_step", "ret", "completion", "finished"):
+            for k in EPISODE_KEYS:
                 if eps:
                     out[k][e] = float(np.mean([ep[k] for ep in eps]))
         return out
+
+
+class EpochEvaluator(BaseCallback):
+    """Deterministic episodes of the current policy at the end of every epoch.
+
+    The training curve of :class:`EpochRewardRecorder` includes the exploration noise (PPO's
+    Gaussian, DDPG's action noise); this one shows the policy itself. At the end of every epoch of
+    ``steps_per_epoch`` env steps it runs :func:`run_episode` on ``env`` (a separate, unwrapped
+    path-following env) for each of ``seeds``, the same seeds every epoch. ``path_of`` (a callable
+    without arguments) gives the path sampler for the current phase, e.g. the fixed line during
+    a curriculum's warm-up; put this callback before the curriculum in a ``CallbackList`` so the
+    last warm-up epoch is evaluated on the warm-up path. ``records`` has one dict per epoch.
+    """
+
+    def __init__(self, steps_per_epoch: int, env, seeds, path_of=None, verbose: int = 0):
+        super().__init__(verbose)
+        self.steps_per_epoch = check_int("steps_per_epoch", steps_per_epoch, low=1)
+        self.eval_env = env
+        self.seeds = [int(s) for s in seeds]
+        if not self.seeds:
+            raise ValueError("seeds must not be empty")
+        self.path_of = path_of
+        self.records: list[dict] = []
+        self.cpu_seconds = 0.0  # CPU time spent evaluating, to keep it apart from training time
+        self._next = self.steps_per_epoch
+
+    def _on_step(self) -> bool:
+        while self.num_timesteps >= self._next:
+            self._next += self.steps_per_epoch
+            if self.path_of is not None:
+                self.eval_env.set_path_sampler(self.path_of())
+            c0 = time.process_time()
+            eps = evaluate(self.model, self.eval_env, self.seeds)
+            self.cpu_seconds += time.process_time() - c0
+            self.records.append({k: float(np.mean([ep[k] for ep in eps])) for k in EPISODE_KEYS})
+        return True
+
+    def epochs(self) -> dict[str, np.ndarray]:
+        """Per epoch, the means over the evaluation episodes (``EPISODE_KEYS``)."""
+        return {k: np.array([r[k] for r in self.records], dtype=np.float64) for k in EPISODE_KEYS}
 
 
 # ---------------------------------------------------------------- evaluation
@@ -195,11 +242,12 @@ def plot_reward_curves(
     for label, c in curves.items():
         c = np.atleast_2d(np.asarray(c, dtype=np.float64))
         x = np.arange(1, c.shape[1] + 1)
-        with np.errstate(all="ignore"):
-            mean = np.nanmean(c, axis=0) if np.any(~np.isnan(c)) else c[0]
-        (line,) = ax.plot(x, mean, label=f"{label} ({c.shape[0]} seeds)")
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)  # epochs without an episode stay NaN
+            mean, lo, hi = np.nanmean(c, axis=0), np.nanmin(c, axis=0), np.nanmax(c, axis=0)
+        (line,) = ax.plot(x, mean, marker=".", ms=3, label=f"{label} ({c.shape[0]} seeds)")
         if c.shape[0] > 1:
-            ax.fill_between(x, np.nanmin(c, axis=0), np.nanmax(c, axis=0), color=line.get_color(), alpha=0.15)
+            ax.fill_between(x, lo, hi, color=line.get_color(), alpha=0.15)
     ax.axhline(PEAK_REWARD, color="k", ls="--", lw=1)
     ax.annotate(r"peak $10+\pi$", (1, PEAK_REWARD), xytext=(2, -12), textcoords="offset points", fontsize=8)
     if lookahead is not None:
@@ -233,8 +281,9 @@ def plot_reward_curves(
     return fig
 
 
-def plot_trajectories(runs: dict, field=(-5.0, 5.0), path=None, title=None):
-    """Figs. 4-5: each label's trajectories (a list of ``(trajectory, path_points)``) in one panel.
+def plot_trajectories(runs: dict, field=(-5.0, 5.0), path=None, title=None, ncols: int = 5):
+    """Figs. 4-5: each label's trajectories (a list of ``(trajectory, path_points)``) in one panel,
+    ``ncols`` panels a row.
 
     Saved as ``path`` (PNG) if given. Returns the figure.
     """
@@ -243,8 +292,12 @@ def plot_trajectories(runs: dict, field=(-5.0, 5.0), path=None, title=None):
     n = len(runs)
     if n == 0:
         raise ValueError("runs must not be empty")
-    fig, axes = plt.subplots(1, n, figsize=(3.2 * n, 3.4), squeeze=False)
-    for ax, (label, items) in zip(axes[0], runs.items()):
+    ncols = min(check_int("ncols", ncols, low=1), n)
+    nrows = -(-n // ncols)
+    fig, axes = plt.subplots(nrows, ncols, figsize=(3.2 * ncols, 3.4 * nrows), squeeze=False)
+    for ax in axes.ravel()[n:]:
+        ax.axis("off")
+    for ax, (label, items) in zip(axes.ravel(), runs.items()):
         for k, (traj, pts) in enumerate(items):
             traj, pts = np.asarray(traj), np.asarray(pts)
             (pl,) = ax.plot(pts[:, 0], pts[:, 1], color="0.6", lw=2.5, zorder=1)

@@ -1,42 +1,49 @@
 """Reproduce and extend the path-following paper's experiments (Section IV, Figs. 3-5).
 
 ``pathrl reproduce path-following [--quick]`` calls :func:`reproduce`. Every (configuration,
-seed) is one job of :mod:`pathrl.experiments.runner` (resumable, parallel processes); the
-classical trackers are one job per env. It writes to ``results/path_following/``:
+seed) is one job of :mod:`pathrl.experiments.runner` (resumable, parallel processes); each
+classical tracker is one job. It writes to ``results/path_following/``:
 
 - ``reward_curves.png``: the average reward per step of the episodes of each epoch (Fig. 3),
-  mean and min-max band over seeds, with the ``10 + pi`` peak and the end of the warm-up;
+  mean and min-max band over seeds, with the ``10 + pi`` peak and the end of the warm-up; the
+  top row is the training episodes (with exploration noise, as the paper's curve), the bottom
+  row the deterministic policy evaluated at the end of every epoch;
+- ``reward_curves_long.png``: PPO given DDPG's CPU time (5x the env steps) beside DDPG;
 - ``trajectories_random.png``, ``trajectories_star.png``: evaluation episodes (Figs. 4, 5);
-- ``metrics.md`` and ``metrics.csv``: completion rate, mean and max cross-track error, time to
-  finish and reward per step on random polylines and on the star path, for every RL
-  configuration (mean +- std over seeds) and the classical trackers, with the star path's RL and
-  classical rows in one table;
-- ``README.md``: the command, its wall time, the budget and the per-job times;
+- ``metrics.md`` and ``metrics.csv``: completion rate, path covered, mean and max cross-track
+  error, time to finish and reward per step on random polylines and on the star path, for every
+  RL configuration (mean +- std over seeds) and the classical trackers; the star path's RL and
+  classical rows are one table;
+- ``README.md``: the command, its wall time, the budget, the per-job times and the curves in
+  numbers;
 - one ``<job>.json`` / ``<job>.npz`` per job (the runner's files, which make reruns resume).
 
 Configurations (:data:`CONFIGS`): PPO and DDPG (the ``"path_following"`` preset of
-:func:`pathrl.rl.agents.make_agent`: 64x64 ReLU MLPs with a tanh output, Section IV.A) on
-``UnicyclePath-v0`` and ``UnicyclePID-v0``, each with the curriculum (fixed line for 15 epochs,
-then random polylines; :class:`pathrl.rl.curriculum.PathCurriculum`) and without (random
-polylines throughout). Evaluation is deterministic, on the same seeds for every method: the
-same random polylines and start poses, and the star path from the same start poses.
+:func:`pathrl.rl.agents.make_agent`: 64x64 ReLU MLPs with a tanh output, Section IV.A, SB3's
+other defaults) on ``UnicyclePath-v0`` and ``UnicyclePID-v0``, with the curriculum (the fixed
+line for 15 epochs, then random polylines; :class:`pathrl.rl.curriculum.PathCurriculum`) and
+without it (random polylines throughout). Evaluation is deterministic and uses the same seeds
+for every method: the same random polylines and start poses, and the star path from the same
+start poses.
 """
 
 from __future__ import annotations
 
 import os
 import shlex
-import sys
 import time
+import warnings
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from pathrl._checks import check_int
 from pathrl.config import QUICK_ENV_VAR, budget
-from pathrl.experiments.runner import Job, load_result, run_jobs
+from pathrl.experiments.runner import Job, run_jobs
 
 ENV_IDS = {"path": "pathrl/UnicyclePath-v0", "pid": "pathrl/UnicyclePID-v0"}
+ENV_NAMES = {"path": "UnicyclePath", "pid": "UnicyclePID"}
 
 #: Env settings of every run (training, evaluation, classical trackers).
 #: ``lookahead=0.3``: Eq. 9 pays ``min(1/d^2, alpha)`` with ``alpha = 10``, and on the path the
@@ -47,37 +54,75 @@ ENV_KWARGS = dict(lookahead=0.3)
 
 #: Evaluation episodes get more time than training ones (400 steps), so that the completion rate
 #: measures tracking and the time to finish measures speed. Eq. 9 pays for every step near the
-#: target and nothing for progress, so the learned policies drive slowly (DDPG near the 0.2 m/s
-#: floor): at 0.2 m/s the star path (about 21.5 m) takes 1075 steps, plus the drive to it.
+#: target and nothing for progress, so the learned policies may drive slowly: at the 0.2 m/s
+#: floor the star path (about 21.5 m) takes 1075 steps, plus the drive to it.
 EVAL_MAX_STEPS = 2000
-
-#: ``(algo, env key, curriculum)``: every configuration trained, in table order.
-CONFIGS = [
-    ("ppo", "path", True),
-    ("ppo", "path", False),
-    ("ddpg", "path", True),
-    ("ddpg", "path", False),
-    ("ppo", "pid", True),
-    ("ppo", "pid", False),
-    ("ddpg", "pid", True),
-    ("ddpg", "pid", False),
-]
 
 WARMUP_EPOCHS = 15  # Fig. 3: "We use the first n = 15 epochs for the warm-up"
 EVAL_RANDOM_SEED0 = 10_000  # evaluation seeds, disjoint from training seeds and the PID tuning
 EVAL_STAR_SEED0 = 20_000
+EPOCH_EVAL_SEED0 = 30_000  # the deterministic episodes at the end of every epoch
 N_TRAJ_PLOTTED = 3  # evaluation episodes per method in the trajectory plots
+
+
+@dataclass(frozen=True)
+class Config:
+    """One training configuration: ``algo`` ("ppo"/"ddpg"), ``env`` ("path"/"pid"), with or
+    without the curriculum, and ``scale`` times the budget's epochs."""
+
+    algo: str
+    env: str
+    curriculum: bool
+    scale: int = 1
+
+    @property
+    def name(self) -> str:
+        x = f"-x{self.scale}" if self.scale != 1 else ""
+        return f"{self.algo}-{self.env}-{'curriculum' if self.curriculum else 'random'}{x}"
+
+    @property
+    def label(self) -> str:
+        x = f", {self.scale}x steps" if self.scale != 1 else ""
+        cur = "curriculum" if self.curriculum else "no curriculum"
+        return f"{self.algo.upper()} {ENV_NAMES[self.env]}, {cur}{x}"
+
+    def matches(self, r: dict) -> bool:
+        """Is ``r`` (a job's result) a run of this configuration?"""
+        return not r.get("tracker") and (r["algo"], r["env"], r["curriculum"], r.get("scale", 1)) == (
+            self.algo,
+            self.env,
+            self.curriculum,
+            self.scale,
+        )
+
+
+#: Every configuration trained, in table order. DDPG on UnicyclePID without the curriculum is
+#: left out to keep the full run near 40 CPU-minutes: on UnicyclePID the gains barely matter
+#: (every fixed gain triple we tried finishes every random path), so the curriculum has nothing
+#: to rescue there. PPO's runs are cheap, so PPO has all four. The ``scale=5`` PPO run has about
+#: the CPU time of a DDPG run (PPO costs about 0.7 ms per step, DDPG about 3.4 ms).
+CONFIGS = [
+    Config("ppo", "path", True),
+    Config("ppo", "path", False),
+    Config("ddpg", "path", True),
+    Config("ddpg", "path", False),
+    Config("ppo", "pid", True),
+    Config("ppo", "pid", False),
+    Config("ddpg", "pid", True),
+    Config("ppo", "path", True, scale=5),
+]
 
 
 def settings() -> dict:
     """The budget, through :func:`pathrl.config.budget` (quick mode shrinks it).
 
-    Full budget: epochs of 1000 env steps, 15 warm-up epochs and 40 in all (4e4 steps per run).
-    Why: the paper's Spinning Up default is 4000 steps per epoch, but SB3's DDPG with 64x64 nets
-    costs about 3.5 ms per step on this machine's single thread, so 8 configurations x 3 seeds of
-    1.6e5 steps would take over 5 CPU-hours. At 4e4 steps, a DDPG run takes about 2.5 minutes
-    and a PPO run about 25 s, and the whole reproduction about 40 CPU-minutes. PPO's rollout is
-    SB3's default ``n_steps = 2048``, so PPO updates about 7 times during the warm-up.
+    Full budget: epochs of 1000 env steps, 15 warm-up epochs and 40 in all (4e4 steps per run,
+    2e5 for the ``scale=5`` PPO run), 3 seeds. Why: the paper's Spinning Up default is 4000
+    steps per epoch, but SB3's DDPG with 64x64 nets costs about 3.4 ms of CPU per step on this
+    machine (one thread), so 3 seeds of 1.6e5 steps for each DDPG configuration alone would take
+    over 80 CPU-minutes. At 4e4 steps a DDPG run takes about 2.3 CPU-minutes and a PPO run about
+    half a minute, and the whole reproduction about 40 CPU-minutes. DDPG's curve has levelled
+    off by then in our medium check; PPO's has not, hence the longer PPO run.
     Quick mode: epochs of 100 steps (2500 steps per run), one seed, a few evaluation episodes.
     """
     return dict(
@@ -87,16 +132,8 @@ def settings() -> dict:
         seeds=budget(3, 1),
         n_eval_random=budget(20, 3),
         n_eval_star=budget(10, 2),
+        n_epoch_eval=budget(2, 1),
     )
-
-
-def config_name(algo: str, env_key: str, curriculum: bool) -> str:
-    return f"{algo}-{env_key}-{'curriculum' if curriculum else 'random'}"
-
-
-def config_label(algo: str, env_key: str, curriculum: bool) -> str:
-    env = "UnicyclePath" if env_key == "path" else "UnicyclePID"
-    return f"{algo.upper()} {env}, {'curriculum' if curriculum else 'no curriculum'}"
 
 
 def _make_env(env_key: str, path, env_kwargs: dict):
@@ -155,18 +192,22 @@ def train_run(
     warmup_epochs: int = WARMUP_EPOCHS,
     n_eval_random: int = 20,
     n_eval_star: int = 10,
+    n_epoch_eval: int = 2,
     env_kwargs: dict | None = None,
     agent_kwargs: dict | None = None,
+    scale: int = 1,
     progress: bool = False,
 ) -> dict:
     """Train one agent, record Fig. 3's curve, evaluate it; a job of the runner.
 
     With ``curriculum`` the env starts on the fixed line and :class:`PathCurriculum` switches it
     to random polylines after ``warmup_epochs``; without, it trains on random polylines.
+    ``agent_kwargs`` override single arguments of the preset. ``scale`` is only recorded (the
+    caller multiplies ``epochs``).
     """
     from stable_baselines3.common.callbacks import CallbackList
 
-    from pathrl.analysis.path_metrics import EpochRewardRecorder
+    from pathrl.analysis.path_metrics import EpochEvaluator, EpochRewardRecorder
     from pathrl.rl.agents import make_agent
     from pathrl.rl.curriculum import PathCurriculum
 
@@ -177,31 +218,46 @@ def train_run(
     model = make_agent(algo, env, preset="path_following", seed=seed, **(agent_kwargs or {}))
     recorder = EpochRewardRecorder(steps_per_epoch)
     curr = PathCurriculum(steps_per_epoch, warmup_epochs if curriculum else 0)
+    evaluator = EpochEvaluator(
+        steps_per_epoch,
+        _make_env(env_key, "random", env_kwargs).unwrapped,
+        range(EPOCH_EVAL_SEED0, EPOCH_EVAL_SEED0 + n_epoch_eval),
+        path_of=lambda: curr.warmup_path if curr.in_warmup else curr.path,
+    )
+    callbacks = CallbackList([evaluator, curr, recorder])  # evaluator first: see EpochEvaluator
     t0, c0 = time.perf_counter(), time.process_time()
-    model.learn(steps_per_epoch * epochs, callback=CallbackList([curr, recorder]), progress_bar=progress)
-    train_seconds, train_cpu_seconds = time.perf_counter() - t0, time.process_time() - c0
+    model.learn(steps_per_epoch * epochs, callback=callbacks, progress_bar=progress)
+    train_seconds = time.perf_counter() - t0
+    train_cpu_seconds = time.process_time() - c0 - evaluator.cpu_seconds
     curve = recorder.epochs(epochs)
+    det = {k: v[:epochs] for k, v in evaluator.epochs().items()}
     t1 = time.perf_counter()
     result = evaluate_policy(model, env_key, env_kwargs, n_eval_random, n_eval_star)
     result.update({f"epoch_{k}": np.asarray(v, dtype=np.float64) for k, v in curve.items()})
+    result.update({f"epoch_det_{k}": v for k, v in det.items()})
     result.update(
         algo=algo,
         env=env_key,
         curriculum=bool(curriculum),
+        scale=int(scale),
         seed=int(seed),
         switch_step=curr.switch_step,
-        train_steps=steps_per_epoch * epochs,
+        train_steps=int(model.num_timesteps),
         train_seconds=train_seconds,
         train_cpu_seconds=train_cpu_seconds,
-        ms_per_step=1e3 * train_cpu_seconds / (steps_per_epoch * epochs),
+        epoch_eval_cpu_seconds=evaluator.cpu_seconds,
+        ms_per_step=1e3 * train_cpu_seconds / model.num_timesteps,
         eval_seconds=time.perf_counter() - t1,
     )
     return result
 
 
+CLASSICAL_LABELS = {"path": "pure pursuit (UnicyclePath)", "pid": "fixed PID gains (UnicyclePID)"}
+
+
 def classical_run(
     env_key: str, n_eval_random: int = 20, n_eval_star: int = 10, env_kwargs: dict | None = None
-):
+) -> dict:
     """The classical tracker of an env on the evaluation paths: pure pursuit on ``UnicyclePath-v0``,
     fixed PID gains on ``UnicyclePID-v0``; a job of the runner."""
     from pathrl.control.pid import FixedGains
@@ -216,35 +272,41 @@ def classical_run(
     return result
 
 
-CLASSICAL_LABELS = {"path": "pure pursuit (UnicyclePath)", "pid": "fixed PID gains (UnicyclePID)"}
-
-
 def make_jobs(seeds: int, s: dict, configs=CONFIGS) -> list[Job]:
-    """The runner's jobs: every configuration x seed, and one classical job per env."""
+    """The runner's jobs: every configuration x seed, and one classical job per env.
+
+    A job's name carries its budget, so a rerun with another budget runs new jobs instead of
+    reading stale results.
+    """
     here = "pathrl.experiments.path_following"
-    tag = f"{s['epochs']}x{s['steps_per_epoch']}"  # another budget is another job, never a stale result
+    ev = dict(n_eval_random=s["n_eval_random"], n_eval_star=s["n_eval_star"])
     etag = f"ev{s['n_eval_random']}x{s['n_eval_star']}"
     jobs = []
-    for algo, env_key, curriculum in configs:
+    for c in configs:
+        epochs = s["epochs"] * c.scale
         for seed in range(seeds):
             kwargs = dict(
-                algo=algo,
-                env_key=env_key,
-                curriculum=curriculum,
+                algo=c.algo,
+                env_key=c.env,
+                curriculum=c.curriculum,
                 seed=seed,
                 steps_per_epoch=s["steps_per_epoch"],
-                epochs=s["epochs"],
+                epochs=epochs,
                 warmup_epochs=s["warmup_epochs"],
-                n_eval_random=s["n_eval_random"],
-                n_eval_star=s["n_eval_star"],
+                n_epoch_eval=s["n_epoch_eval"],
                 env_kwargs=ENV_KWARGS,
+                scale=c.scale,
+                **ev,
             )
-            name = f"{config_name(algo, env_key, curriculum)}-s{seed}-{tag}"
+            name = f"{c.name}-s{seed}-{epochs}x{s['steps_per_epoch']}-{etag}"
             jobs.append(Job(name, f"{here}:train_run", kwargs))
-    for env_key in sorted({c[1] for c in configs}):
-        kwargs = dict(env_key=env_key, n_eval_random=s["n_eval_random"], n_eval_star=s["n_eval_star"])
+    for env_key in sorted({c.env for c in configs}):
         jobs.append(
-            Job(f"classical-{env_key}-{etag}", f"{here}:classical_run", dict(kwargs, env_kwargs=ENV_KWARGS))
+            Job(
+                f"classical-{env_key}-{etag}",
+                f"{here}:classical_run",
+                dict(env_key=env_key, env_kwargs=ENV_KWARGS, **ev),
+            )
         )
     return jobs
 
@@ -261,18 +323,24 @@ METRIC_COLUMNS = [
 ]
 
 
+def _groups(results: dict, configs) -> list[tuple[str, list[dict]]]:
+    """``(label, runs)`` for every configuration, then every classical tracker, in table order."""
+    groups = [(c.label, [r for r in results.values() if c.matches(r)]) for c in configs]
+    for env_key in sorted({c.env for c in configs}):
+        groups.append(
+            (
+                CLASSICAL_LABELS[env_key],
+                [r for r in results.values() if r.get("tracker") and r["env"] == env_key],
+            )
+        )
+    return [(label, runs) for label, runs in groups if runs]
+
+
 def metrics_rows(results: dict, configs=CONFIGS) -> list[dict]:
     """One row per (method, path kind): mean and std over seeds of each metric."""
     rows = []
-    groups = [(config_label(*c), [r for r in results.values() if _is_config(r, c)]) for c in configs]
-    groups += [
-        (CLASSICAL_LABELS[k], [r for r in results.values() if r.get("tracker") and r["env"] == k])
-        for k in sorted({c[1] for c in configs})
-    ]
     for kind in ("random", "star"):
-        for label, runs in groups:
-            if not runs:
-                continue
+        for label, runs in _groups(results, configs):
             row = dict(method=label, paths=kind, n_seeds=len(runs))
             for key, _, _ in METRIC_COLUMNS:
                 vals = np.array([r[f"metrics_{kind}"][key] for r in runs], dtype=np.float64)
@@ -283,10 +351,6 @@ def metrics_rows(results: dict, configs=CONFIGS) -> list[dict]:
     return rows
 
 
-def _is_config(r: dict, c) -> bool:
-    return not r.get("tracker") and (r["algo"], r["env"], r["curriculum"]) == tuple(c)
-
-
 def _fmt(row, key, fmt) -> str:
     v, sd = row[key], row.get(f"{key}_std", np.nan)
     if np.isnan(v):
@@ -295,6 +359,7 @@ def _fmt(row, key, fmt) -> str:
 
 
 def markdown_table(rows: list[dict]) -> str:
+    """Rows of :func:`metrics_rows` as a markdown table (mean ± std over seeds)."""
     head = ["method", "seeds"] + [c[1] for c in METRIC_COLUMNS]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for row in rows:
@@ -304,107 +369,183 @@ def markdown_table(rows: list[dict]) -> str:
 
 
 def write_tables(rows: list[dict], out: Path) -> str:
-    """``metrics.csv`` (all rows) and the markdown text of the two tables (random, star)."""
+    """``metrics.csv`` (all rows) and ``metrics.md`` (two tables: random polylines, star)."""
     import pandas as pd
 
     pd.DataFrame(rows).to_csv(out / "metrics.csv", index=False, float_format="%.4f")
     parts = []
-    for kind, title in (
-        ("random", "Random polylines (Fig. 4)"),
-        ("star", "Star path (Fig. 5), RL and classical"),
-    ):
+    titles = (("random", "Random polylines (Fig. 4)"), ("star", "Star path (Fig. 5): RL and classical"))
+    for kind, title in titles:
         parts.append(f"### {title}\n\n" + markdown_table([r for r in rows if r["paths"] == kind]))
     text = "\n\n".join(parts) + "\n"
     (out / "metrics.md").write_text(text)
     return text
 
 
+CURVE_ROWS = (
+    ("epoch_reward_per_step", "training episodes (with exploration noise), Fig. 3"),
+    ("epoch_det_reward_per_step", "deterministic policy at each epoch's end"),
+)
+
+
+def _curve_panels(results, configs, s, panels, path) -> None:
+    """One column per ``(title, configs)`` panel, one row per entry of :data:`CURVE_ROWS`."""
+    import matplotlib.pyplot as plt
+
+    from pathrl.analysis.path_metrics import plot_reward_curves
+
+    fig, axes = plt.subplots(2, len(panels), figsize=(7 * len(panels), 8.4), squeeze=False)
+    for (key, what), ax_row in zip(CURVE_ROWS, axes):
+        for ax, (title, cs) in zip(ax_row, panels):
+            curves = {}
+            for c in cs:
+                runs = [r for r in results.values() if c.matches(r)]
+                if runs:
+                    curves[c.label] = np.stack([r[key] for r in runs])
+            lookahead = ENV_KWARGS.get("lookahead")
+            plot_reward_curves(curves, s["warmup_epochs"], lookahead, ax=ax, title=f"{title}: {what}")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110, bbox_inches="tight")
+    plt.close(fig)
+
+
 def plot_results(results: dict, out: Path, s: dict, configs=CONFIGS) -> None:
-    """``reward_curves.png``, ``trajectories_random.png``, ``trajectories_star.png``."""
+    """``reward_curves.png``, ``reward_curves_long.png``, ``trajectories_{random,star}.png``."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from pathrl.analysis.path_metrics import plot_reward_curves, plot_trajectories
+    from pathrl.analysis.path_metrics import plot_trajectories
 
-    env_keys = sorted({c[1] for c in configs}, reverse=True)  # "path" first
-    fig, axes = plt.subplots(1, len(env_keys), figsize=(7 * len(env_keys), 4.4), squeeze=False)
-    for ax, env_key in zip(axes[0], env_keys):
-        curves = {}
-        for c in configs:
-            runs = [r for r in results.values() if c[1] == env_key and _is_config(r, c)]
-            if runs:
-                curves[config_label(*c)] = np.stack([r["epoch_reward_per_step"] for r in runs])
-        env = "UnicyclePath-v0" if env_key == "path" else "UnicyclePID-v0"
-        plot_reward_curves(
-            curves, s["warmup_epochs"], ENV_KWARGS.get("lookahead"), ax=ax, title=f"{env} (Fig. 3)"
-        )
-    fig.tight_layout()
-    fig.savefig(out / "reward_curves.png", dpi=120, bbox_inches="tight")
-    plt.close(fig)
+    base = [c for c in configs if c.scale == 1]
+    panels = [(f"{ENV_NAMES[e]}-v0", [c for c in base if c.env == e]) for e in ("path", "pid")]
+    _curve_panels(results, configs, s, [p for p in panels if p[1]], out / "reward_curves.png")
+    long = [c for c in configs if c.scale != 1]
+    if long:
+        peers = [c for c in base if c.env in {x.env for x in long} and c.curriculum and c.algo != "ppo"]
+        _curve_panels(results, configs, s, [("same CPU time", long + peers)], out / "reward_curves_long.png")
     for kind in ("random", "star"):
         runs = {}
-        groups = [(config_label(*c), [r for r in results.values() if _is_config(r, c)]) for c in configs]
-        groups += [(CLASSICAL_LABELS[r["env"]], [r]) for r in results.values() if r.get("tracker")]
-        for label, rs in groups:
-            rs = [r for r in rs if f"traj_{kind}_0" in r]
-            if rs:
-                r = min(rs, key=lambda r: r.get("seed", 0))
-                items = [
-                    (r[f"traj_{kind}_{i}"], r[f"pathpts_{kind}_{i}"])
-                    for i in range(N_TRAJ_PLOTTED)
-                    if f"traj_{kind}_{i}" in r
-                ]
+        for label, rs in _groups(results, configs):
+            r = min(rs, key=lambda r: r.get("seed", 0))
+            items = [
+                (r[f"traj_{kind}_{i}"], r[f"pathpts_{kind}_{i}"])
+                for i in range(N_TRAJ_PLOTTED)
+                if f"traj_{kind}_{i}" in r
+            ]
+            if items:
                 runs[label + ("" if r.get("tracker") else f", seed {r['seed']}")] = items
         what = "random polylines" if kind == "random" else "the star path"
         fig = plot_trajectories(
-            runs, title=f"Evaluation episodes on {what} (start: dot; path start: triangle)"
+            runs, title=f"Evaluation episodes on {what} (dot: start; triangle: path start)"
         )
-        fig.savefig(out / f"trajectories_{kind}.png", dpi=110, bbox_inches="tight")
+        fig.savefig(out / f"trajectories_{kind}.png", dpi=100, bbox_inches="tight")
         plt.close(fig)
 
 
-def write_readme(results: dict, out: Path, s: dict, command: str, wall: float, tables: str) -> None:
-    times = [r for r in results.values() if not r.get("tracker")]
+def curve_summary(results: dict, s: dict, configs=CONFIGS) -> list[dict]:
+    """Fig. 3 in numbers, per configuration (means over seeds of the per-epoch curves): the best
+    and the last warm-up epoch, and the mean of the last 5 epochs, for the training curve and
+    the deterministic one."""
+    w = s["warmup_epochs"]
+    rows = []
+    for c in configs:
+        runs = [r for r in results.values() if c.matches(r)]
+        if not runs:
+            continue
+        row = dict(method=c.label, n_seeds=len(runs))
+        for key, short in (("epoch_reward_per_step", "train"), ("epoch_det_reward_per_step", "det")):
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN epochs stay NaN
+                m = np.nanmean(np.stack([r[key] for r in runs]), axis=0)
+                if c.curriculum:
+                    row[f"{short}_warmup_best"] = float(np.nanmax(m[:w]))
+                    row[f"{short}_warmup_last"] = float(m[w - 1])
+                row[f"{short}_last5"] = float(np.nanmean(m[-5:]))
+        rows.append(row)
+    return rows
+
+
+def write_readme(
+    results: dict, out: Path, s: dict, command: str, wall: float, tables: str, configs=CONFIGS
+) -> None:
+    """``README.md``: command, wall time, budget, per-job times, the curves in numbers, tables."""
     lines = [
         "# Path following: reproduction of the path-following paper (Figs. 3-5)",
         "",
         f"Command: `{command}`",
-        f"Wall time of this invocation: {wall:.0f} s (finished jobs are skipped on a rerun).",
         "",
-        f"Budget: {s['epochs']} epochs of {s['steps_per_epoch']} env steps per run, the first "
-        f"{s['warmup_epochs']} on the fixed line with the curriculum; {s['seeds']} seeds per configuration; "
-        f"evaluation on {s['n_eval_random']} random polylines and {s['n_eval_star']} star-path episodes "
-        f"(deterministic policies, the same seeds for every method). Env settings: `{ENV_KWARGS}`.",
+        f"Wall time of this invocation: {wall:.0f} s (finished jobs are skipped on a rerun, so a resumed "
+        "run reports only its own part; the per-job times below are the full cost).",
         "",
-        "Per-job training time (CPU seconds, one thread):",
+        f"Budget: {s['epochs']} epochs of {s['steps_per_epoch']} env steps per run (times the scale), the "
+        f"first {s['warmup_epochs']} on the fixed line with the curriculum; {s['seeds']} seeds per "
+        f"configuration; evaluation on {s['n_eval_random']} random polylines and {s['n_eval_star']} "
+        f"star-path episodes of at most {EVAL_MAX_STEPS} steps (deterministic policies, the same seeds "
+        f"for every method), and {s['n_epoch_eval']} deterministic episodes at every epoch's end. "
+        f"Env settings: `{ENV_KWARGS}`.",
         "",
-        "| configuration | seeds | train s (mean) | ms/step |",
-        "|---|---|---|---|",
+        "Per-job cost (one thread; CPU seconds exclude the per-epoch evaluation):",
+        "",
+        "| configuration | seeds | env steps | train CPU s (mean) | train wall s (mean) | CPU ms/step |",
+        "|---|---|---|---|---|---|",
     ]
-    for c in CONFIGS:
-        rs = [r for r in times if _is_config(r, c)]
+    for c in configs:
+        rs = [r for r in results.values() if c.matches(r)]
         if rs:
             lines.append(
-                f"| {config_label(*c)} | {len(rs)} | {np.mean([r['train_seconds'] for r in rs]):.0f} | "
-                f"{np.mean([r['ms_per_step'] for r in rs]):.2f} |"
+                f"| {c.label} | {len(rs)} | {rs[0]['train_steps']} | {np.mean([r['train_cpu_seconds'] for r in rs]):.0f} | "
+                f"{np.mean([r['train_seconds'] for r in rs]):.0f} | {np.mean([r['ms_per_step'] for r in rs]):.2f} |"
             )
     lines += [
         "",
-        tables,
+        "Fig. 3 in numbers: average reward per step of an episode (peak 10 + pi = 13.14), mean over seeds;",
+        "`train` = training episodes, `det` = deterministic policy; warm-up columns only with the curriculum.",
         "",
-        "Figures: `reward_curves.png`, `trajectories_random.png`, `trajectories_star.png`.",
+    ]
+    summ = curve_summary(results, s, configs)
+    cols = [
+        "train_warmup_best",
+        "train_warmup_last",
+        "train_last5",
+        "det_warmup_best",
+        "det_warmup_last",
+        "det_last5",
+    ]
+    lines += ["| configuration | seeds | " + " | ".join(cols) + " |", "|---|---|" + "---|" * len(cols)]
+    for row in summ:
+        cells = ["-" if k not in row or np.isnan(row[k]) else f"{row[k]:.2f}" for k in cols]
+        lines.append(f"| {row['method']} | {row['n_seeds']} | " + " | ".join(cells) + " |")
+    lines += [
+        "",
+        tables,
+        "Figures: `reward_curves.png`, `reward_curves_long.png`, `trajectories_random.png`, "
+        "`trajectories_star.png`. Interpretation: `NOTES.md` (written by hand, not by this command).",
     ]
     (out / "README.md").write_text("\n".join(lines) + "\n")
 
 
+def cli_command(seeds=None, steps=None, jobs=1, quick=None, out=None) -> str:
+    """The ``pathrl`` command line equivalent to these arguments of :func:`reproduce`."""
+    args = ["pathrl", "reproduce", "path-following"]
+    for flag, value in (("--seeds", seeds), ("--steps", steps), ("--jobs", jobs if jobs != 1 else None)):
+        if value is not None:
+            args += [flag, str(value)]
+    if quick:
+        args.append("--quick")
+    if out is not None:
+        args += ["--out", str(out)]
+    return " ".join(shlex.quote(a) for a in args)
+
+
 def reproduce(seeds=None, steps=None, jobs=1, quick=None, out=None, configs=CONFIGS) -> dict:
-    """Run (or resume) every job and write the tables, figures and README.
+    """Run (or resume) every job and write the tables, figures and README; return the results.
 
     ``seeds``: runs per configuration (default 3, 1 in quick mode). ``steps``: env steps per run
-    (rounded down to whole epochs; default 40 epochs). ``quick=True`` sets quick mode
-    (``PATHRL_QUICK=1``) for this process. ``out``: default ``results/path_following``.
+    (rounded down to whole epochs; default 40 epochs). ``quick=True`` uses quick mode's budget
+    (as ``PATHRL_QUICK=1``). ``jobs``: parallel processes. ``out``: default
+    ``results/path_following``.
     """
     t0 = time.perf_counter()
     previous = os.environ.get(QUICK_ENV_VAR)
@@ -422,18 +563,13 @@ def reproduce(seeds=None, steps=None, jobs=1, quick=None, out=None, configs=CONF
     if steps is not None:
         s["epochs"] = check_int("steps", steps, low=s["steps_per_epoch"]) // s["steps_per_epoch"]
     out = Path("results/path_following" if out is None else out)
-    job_list = make_jobs(s["seeds"], s, configs)
-    results = run_jobs(job_list, out, n_jobs=jobs or 1, desc="path-following jobs")
-    rows = metrics_rows(results, configs)
-    tables = write_tables(rows, out)
+    results = run_jobs(make_jobs(s["seeds"], s, configs), out, n_jobs=jobs or 1, desc="path-following jobs")
+    tables = write_tables(metrics_rows(results, configs), out)
     plot_results(results, out, s, configs)
-    if os.path.basename(sys.argv[0]) == "pathrl":
-        command = "pathrl " + " ".join(shlex.quote(a) for a in sys.argv[1:])
-    else:
-        command = f"pathrl.experiments.path_following.reproduce(seeds={seeds}, steps={steps}, jobs={jobs}, quick={quick}, out={str(out)!r})"
-    write_readme(results, out, s, command, time.perf_counter() - t0, tables)
+    command = cli_command(seeds, steps, jobs, quick, out)
+    write_readme(results, out, s, command, time.perf_counter() - t0, tables, configs)
     print(tables)
     return results
 
 
-__all__ = ["reproduce", "train_run", "classical_run", "settings", "CONFIGS", "ENV_KWARGS", "load_result"]
+__all__ = ["reproduce", "train_run", "classical_run", "settings", "Config", "CONFIGS", "ENV_KWARGS"]
