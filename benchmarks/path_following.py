@@ -2,11 +2,15 @@
 
     OMP_NUM_THREADS=1 .venv/bin/python benchmarks/path_following.py            # speeds
     OMP_NUM_THREADS=1 .venv/bin/python benchmarks/path_following.py --tune-pid # the gain search
+    OMP_NUM_THREADS=1 .venv/bin/python benchmarks/path_following.py --ppo-variants  # ~6 CPU-min
 
 Speeds: env steps per second of both envs under the classical trackers, and milliseconds per
 training step of SB3 PPO and DDPG with the ``path_following`` preset, all from the same run, so
 the ratios printed (DDPG / PPO) hold for this machine's load at the time. These numbers set the
 full budget in :func:`pathrl.experiments.path_following.settings`.
+
+PPO variants: PPO on the fixed line only (8e4 steps, epochs of 2000, seed 0) with the preset and
+with single settings changed, to see whether SB3's defaults are what keeps PPO from the line.
 
 The PID search: every gain triple of a small grid on 20 random polylines of seeds 1000-1019
 (disjoint from the evaluation seeds), ranked by completion rate, then mean cross-track error.
@@ -72,14 +76,63 @@ def tune_pid(seeds=range(1000, 1020)) -> list[tuple]:
     return rows
 
 
+PPO_VARIANTS = {
+    "preset (SB3 defaults)": {},
+    "log_std_init=-0.5 (Spinning Up's initial std)": {"policy_kwargs": {"log_std_init": -0.5}},
+    "no gradient clipping (as Spinning Up)": {"max_grad_norm": 1e6},
+    "Spinning Up-like update": {
+        "n_steps": 4000,
+        "batch_size": 4000,
+        "n_epochs": 80,
+        "target_kl": 0.01,
+        "gae_lambda": 0.97,
+        "max_grad_norm": 1e6,
+        "policy_kwargs": {"log_std_init": -0.5},
+    },
+    "gamma=0.95": {"gamma": 0.95},
+}
+
+
+def ppo_variants(steps_per_epoch: int = 2000, epochs: int = 40) -> None:
+    from pathrl.experiments.path_following import train_run
+
+    for name, kwargs in PPO_VARIANTS.items():
+        r = train_run(
+            "ppo",
+            "path",
+            True,
+            0,
+            steps_per_epoch,
+            epochs,
+            warmup_epochs=epochs,
+            n_eval_random=10,
+            n_eval_star=5,
+            n_epoch_eval=2,
+            agent_kwargs=kwargs,
+        )
+        train = np.round(r["epoch_reward_per_step"][-5:].mean(), 2)
+        det = np.round(r["epoch_det_reward_per_step"][-5:].mean(), 2)
+        comp = np.round(r["epoch_det_completion"][-5:].mean(), 2)
+        out = np.round(r["epoch_det_left_field"][-5:].mean(), 2)
+        print(
+            f"{name}: last 5 epochs on the line: train {train}, deterministic {det} per step, "
+            f"completion {comp}, left the field {out}; random polylines afterwards: "
+            f"completion rate {r['metrics_random']['completion_rate']:.2f}"
+        )
+
+
 def main() -> None:
     single_thread()
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--tune-pid", action="store_true")
+    p.add_argument("--ppo-variants", action="store_true")
     p.add_argument("--steps", type=int, default=3000, help="training steps per speed measurement")
     args = p.parse_args()
     if args.tune_pid:
         tune_pid()
+        return
+    if args.ppo_variants:
+        ppo_variants()
         return
     tr = tracker_speed()
     print(f"env + tracker: UnicyclePath {tr['path']:.3f} ms/step, UnicyclePID {tr['pid']:.3f} ms/step")
