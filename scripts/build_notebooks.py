@@ -35,6 +35,7 @@ import json
 import os
 import re
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -111,11 +112,24 @@ def kernel_env(quick: bool) -> dict:
 
 def execute(nb: nbformat.NotebookNode, cwd: Path = NOTEBOOKS, quick: bool = True, timeout: int = 900):
     """Run every cell of ``nb`` in a fresh kernel (in ``cwd``) with nbclient; returns ``nb``
-    with outputs. Raises ``nbclient.exceptions.CellExecutionError`` on the first failing cell."""
-    from nbclient import NotebookClient
+    with outputs. Raises ``nbclient.exceptions.CellExecutionError`` on the first failing cell.
 
-    client = NotebookClient(nb, timeout=timeout, kernel_name="python3", resources={"metadata": {"path": str(cwd)}})
-    client.execute(env=kernel_env(quick))
+    The kernel talks over IPC sockets in a private temporary folder, not TCP ports: on a shared
+    machine, kernels started at the same moment by other runs could pick the same free ports
+    and cross their messages. Output widgets are not captured (``widget_registry={}``): nbclient's
+    capture of the output of ``ipywidgets.interactive`` panels sometimes stalled a cell until the
+    timeout and then failed with an AssertionError in ``remove_output_hook``; uncaptured, a panel's
+    first output is stored as the cell's own output, which static viewers show too."""
+    from nbclient import NotebookClient
+    from traitlets.config import Config
+
+    with tempfile.TemporaryDirectory(prefix="pathrl-kernel-") as tmp:
+        config = Config()
+        config.KernelManager.transport = "ipc"
+        config.KernelManager.ip = os.path.join(tmp, "kernel")
+        client = NotebookClient(nb, timeout=timeout, kernel_name="python3", config=config, widget_registry={},
+                                resources={"metadata": {"path": str(cwd)}})
+        client.execute(env=kernel_env(quick))
     return nb
 
 

@@ -1,0 +1,68 @@
+"""Full-mode run time of each course notebook, executed headless with nbclient, as a table.
+
+Run: OMP_NUM_THREADS=1 .venv/bin/python benchmarks/notebooks.py [01_bellman ...] [--quick]
+Target (issue 6): each notebook <= 300 s in full mode on 2 cores (notebooks load committed full
+results where training would take longer). The notebooks are run one after the other in fresh
+kernels, in ``notebooks/`` as nbval does; outputs are not written back (use
+scripts/build_notebooks.py for that). The load average is printed beside the times, since the
+machine is shared.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib.util
+import os
+import time
+from pathlib import Path
+
+import nbformat
+
+ROOT = Path(__file__).resolve().parent.parent
+NOTEBOOK_DIR = ROOT / "notebooks"
+TARGET_S = 300.0
+
+
+def _builder():
+    spec = importlib.util.spec_from_file_location("build_notebooks", ROOT / "scripts" / "build_notebooks.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def time_notebook(path: Path, quick: bool = False, timeout: int = 1800) -> tuple[float, str]:
+    """Seconds to execute the notebook at ``path`` in a fresh kernel, and ``"ok"`` or the error."""
+    nb = nbformat.read(path, as_version=4)
+    t0 = time.perf_counter()
+    try:
+        _builder().execute(nb, cwd=path.parent, quick=quick, timeout=timeout)
+        status = "ok"
+    except Exception as exc:  # report and go on with the next notebook
+        status = f"{type(exc).__name__}: {str(exc).strip().splitlines()[-1][:60] if str(exc).strip() else ''}"
+    return time.perf_counter() - t0, status
+
+
+def main(argv=None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("names", nargs="*", help="notebook stems (default: every notebooks/NN_*.ipynb)")
+    ap.add_argument("--quick", action="store_true", help="quick mode instead of full mode")
+    ap.add_argument("--timeout", type=int, default=1800, help="seconds per cell")
+    args = ap.parse_args(argv)
+    paths = [NOTEBOOK_DIR / f"{Path(n).stem}.ipynb" for n in args.names] or sorted(NOTEBOOK_DIR.glob("[0-9][0-9]_*.ipynb"))
+    mode = "quick" if args.quick else "full"
+    print(f"notebooks in {mode} mode, {os.cpu_count()} cores, target <= {TARGET_S:.0f} s each")
+    print(f"{'notebook':<22}{'cells':>6}{'seconds':>10}{'/ target':>10}{'load avg':>10}  status")
+    total = 0.0
+    for path in paths:
+        cells = len(nbformat.read(path, as_version=4).cells)
+        seconds, status = time_notebook(path, quick=args.quick, timeout=args.timeout)
+        total += seconds
+        load = os.getloadavg()[0]
+        verdict = "" if seconds <= TARGET_S else "  OVER TARGET"
+        print(f"{path.stem:<22}{cells:>6}{seconds:>10.1f}{seconds / TARGET_S:>10.2f}{load:>10.2f}  {status}{verdict}",
+              flush=True)
+    print(f"{'total':<22}{'':>6}{total:>10.1f}")
+
+
+if __name__ == "__main__":
+    main()
