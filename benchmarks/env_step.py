@@ -1,8 +1,9 @@
 """Steps per second of each pathrl env against gymnasium's Pendulum-v1, measured in one run.
 
-Run: OMP_NUM_THREADS=1 .venv/bin/python benchmarks/env_step.py [--steps 20000] [--repeats 3]
-Target (issue 2): every ratio ours / Pendulum-v1 >= 1.0. Timings are interleaved and the best of
-``repeats`` is kept, so background load affects all envs alike.
+Run: OMP_NUM_THREADS=1 .venv/bin/python benchmarks/env_step.py [--steps 2000] [--repeats 25]
+Target (issue 2): every ratio ours / Pendulum-v1 >= 1.0. The envs take turns in short chunks of
+``steps`` random-action steps (resets included) and each keeps its fastest chunk, so background
+load on a shared machine hits all envs alike and is filtered out.
 """
 
 from __future__ import annotations
@@ -18,32 +19,37 @@ import pathrl
 BASELINE = "Pendulum-v1"
 
 
-def steps_per_second(env_id: str, n_steps: int, seed: int = 0) -> float:
-    env = gym.make(env_id).unwrapped  # the raw env, as a vectorised trainer would step it
+def make_stepper(env_id: str, n_steps: int, seed: int = 0):
+    """A function timing ``n_steps`` steps of the raw env (as a vectorised trainer steps it)."""
+    env = gym.make(env_id).unwrapped
     rng = np.random.default_rng(seed)
-    actions = rng.uniform(-1, 1, size=(n_steps, *env.action_space.shape)).astype(np.float32)
-    if env_id == BASELINE:
-        actions *= 2.0  # Pendulum's torque range is [-2, 2]
+    scale = 2.0 if env_id == BASELINE else 1.0  # Pendulum's torque range is [-2, 2]
     env.reset(seed=seed)
-    t0 = time.perf_counter()
-    for a in actions:
-        _, _, term, trunc, _ = env.step(a)
-        if term or trunc:
-            env.reset()
-    return n_steps / (time.perf_counter() - t0)
+
+    def chunk() -> float:
+        actions = (scale * rng.uniform(-1, 1, size=(n_steps, *env.action_space.shape))).astype(np.float32)
+        t0 = time.perf_counter()
+        for a in actions:
+            _, _, term, trunc, _ = env.step(a)
+            if term or trunc:
+                env.reset()
+        return n_steps / (time.perf_counter() - t0)
+
+    return chunk
 
 
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--steps", type=int, default=20_000)
-    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--steps", type=int, default=2_000)
+    ap.add_argument("--repeats", type=int, default=25)
     args = ap.parse_args(argv)
     ids = [BASELINE, *pathrl.envs.ENV_IDS]
+    steppers = {env_id: make_stepper(env_id, args.steps) for env_id in ids}
     best = dict.fromkeys(ids, 0.0)
     for _ in range(args.repeats):
         for env_id in ids:
-            best[env_id] = max(best[env_id], steps_per_second(env_id, args.steps))
-    print(f"steps/s, best of {args.repeats} x {args.steps} steps (raw envs, no TimeLimit wrapper)")
+            best[env_id] = max(best[env_id], steppers[env_id]())
+    print(f"steps/s, fastest of {args.repeats} interleaved chunks of {args.steps} steps (raw envs)")
     print(f"| env | steps/s | ratio to {BASELINE} |")
     print("| --- | ---: | ---: |")
     for env_id in ids:

@@ -86,7 +86,7 @@ class PathFollowingEnv(gym.Env):
         self._obs_bound = 2.0 * span
         obs_high = np.full(2 * self.n_targets + self.n_extra_obs, self._obs_bound, dtype=np.float32)
         self.observation_space = gym.spaces.Box(-obs_high, obs_high, dtype=np.float32)
-        self._pose = (0.0, 0.0, 0.0)
+        self._set_pose(0.0, 0.0, 0.0)
         self.path: Path | None = None
         self.tracker: PathTracker | None = None
         self._t = 0
@@ -101,7 +101,12 @@ class PathFollowingEnv(gym.Env):
     @pose.setter
     def pose(self, value) -> None:
         x, y, th = np.asarray(value, dtype=np.float64).reshape(3)
-        self._pose = (float(x), float(y), float(th))
+        self._set_pose(float(x), float(y), float(th))
+
+    def _set_pose(self, x: float, y: float, th: float) -> None:
+        """Set the pose and cache its heading's cosine and sine, which each step uses twice."""
+        self._pose = (x, y, th)
+        self._cs = (math.cos(th), math.sin(th))
 
     # ------------------------------------------------------------ path sampling
     def set_path_sampler(self, path) -> None:
@@ -127,8 +132,8 @@ class PathFollowingEnv(gym.Env):
     # ------------------------------------------------------------ observation and reward
     def _relative(self, points) -> list[tuple[float, float]]:
         """Eq. 11 for float pairs: ``M(-theta) (p - p_robot)``."""
-        x, y, th = self._pose
-        c, s = math.cos(th), math.sin(th)
+        x, y, _ = self._pose
+        c, s = self._cs
         return [(c * (px - x) + s * (py - y), -s * (px - x) + c * (py - y)) for px, py in points]
 
     def _observation(self, rel=None) -> np.ndarray:
@@ -174,7 +179,7 @@ class PathFollowingEnv(gym.Env):
         if self.tracker is None:
             raise RuntimeError("call reset() before step()")
         u, omega, info = self.velocities(action)
-        self._pose = _unicycle(*self._pose, u, omega, self.dt, SCALAR)
+        self._set_pose(*_unicycle(*self._pose, u, omega, self.dt, SCALAR))
         self._t += 1
         self.trajectory.append(self._pose)
         self.tracker.update(self.tracked_point())

@@ -100,8 +100,9 @@ class UnicyclePIDEnv(PathFollowingEnv):
 
     def tracked_point(self) -> tuple[float, float]:
         """The holonomic point ``epsilon`` ahead of the robot."""
-        x, y, th = self._pose
-        return x + self.epsilon * math.cos(th), y + self.epsilon * math.sin(th)
+        x, y, _ = self._pose
+        c, s = self._cs
+        return x + self.epsilon * c, y + self.epsilon * s
 
     def reference(self):
         """``(e, V_p, V_f)``: the signed error of the point, and the path's normal and tangent at
