@@ -16,10 +16,12 @@ nothing is shown twice); :func:`rrt_panel` is a thin :func:`pathrl.widgets.panel
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
 from matplotlib.figure import Figure
+from matplotlib.ticker import MaxNLocator
 
 from pathrl._checks import check_int
 from pathrl.analysis.coverage import coverage, n_bins
@@ -87,8 +89,10 @@ class CoverageCurve:
     random_es: np.ndarray
 
 
+@functools.lru_cache(maxsize=8)
 def coverage_curve(max_steps: int, seed: int = 0, horizon: int = 10, points: int = 20) -> CoverageCurve:
-    """:class:`CoverageCurve` over :func:`budgets` up to ``max_steps``, from the cached tree."""
+    """:class:`CoverageCurve` over :func:`budgets` up to ``max_steps``, from the cached tree (and
+    cached itself, so a slider redraws without recomputing it; do not modify its arrays)."""
     steps = budgets(max_steps, points)
     tree = grown_tree(int(steps[-1]), seed, horizon)
     rrt = [coverage(tree.next_states[:n]) for n in steps]
@@ -137,7 +141,10 @@ def rrt_snapshot(n_steps: int, seed: int = 0, horizon: int = 10, max_steps: int 
         _draw_curve(fig.add_subplot(gs[1]), coverage_curve(max_steps, seed, horizon), n_steps, cov)
     else:
         ax = fig.add_subplot()
-    plot_tree(tree, ax=ax, marginals=True, max_edges=n_steps, linewidth=0.4 if n_steps < 5000 else 0.25)
+    # thinner and fainter edges as the tree fills in, so the reward stays visible under 1e5 of them
+    alpha = float(np.clip(30.0 / np.sqrt(n_steps), 0.1, 0.6))
+    plot_tree(tree, ax=ax, marginals=True, max_edges=n_steps, linewidth=0.4 if n_steps < 5000 else 0.25,
+              alpha=alpha)
     return cov, fig
 
 
@@ -255,6 +262,7 @@ def returns_figure(comp: Comparison, ceiling: float | None = None) -> Figure:
     ax1, ax2 = fig.subplots(1, 2, width_ratios=(1.6, 1))
     return_boxplot({r["method"]: r["scores"] for r in comp.rows}, ceiling=ceiling, ax=ax1,
                    title=f"evaluation returns, {comp.folder}")
+    ax1.legend(loc="upper right", fontsize=8)  # above the boxes, which sit low when runs miss G2
     labels = [r["method"] for r in comp.rows]
     by_method: dict[str, list[str]] = {name: [] for name in labels}
     for r in comp.results.values():
@@ -265,6 +273,7 @@ def returns_figure(comp: Comparison, ceiling: float | None = None) -> Figure:
         ax2.barh(labels, counts, left=left, color=color, label=f"runs ending at {outcome}")
         left += counts
     ax2.invert_yaxis()
+    ax2.xaxis.set_major_locator(MaxNLocator(integer=True))
     ax2.set(xlabel="runs", title="where the runs end (majority of their evaluation episodes)")
     ax2.title.set_fontsize(10)
     ax2.legend(fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.14), ncol=3)

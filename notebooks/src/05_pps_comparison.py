@@ -1,0 +1,189 @@
+# Source of notebooks/05_pps_comparison.ipynb; build with `.venv/bin/python scripts/build_notebooks.py 05_pps_comparison`.
+
+# %% [markdown]
+# # 05 · Planning for Policy Search: explicit exploration against deep RL
+#
+# **What this notebook teaches.** Why reward-driven deep RL explores badly, and what explicit exploration
+# buys. Planning for Policy Search (PPS) explores the double integrator with a kinodynamic planner, an
+# LQR-RRT whose branches are grown by a quadratic program, and lets SAC learn from *every* transition of the
+# tree. We watch the tree grow over the reward landscape, measure its state-space coverage, and compare PPS
+# with PPO, DDPG and SAC (with and without exploring starts) on the paper's two measures: the coverage of
+# Table 2 and the returns of Figure 3, against the optimal return from notebook 01.
+#
+# **Paper sections.** *How does explicit exploration influence Deep Reinforcement Learning?* (the PPS paper):
+# Section 2 and Figure 1 (PPS: LQR-RRT with QP steering, SAC on the tree's data), Section 3 with Table 1 (the
+# environment), Figure 2 (the reward), Table 2 (coverage) and Figure 3 (returns), and Section 4. The LQR-RRT
+# is Perez et al.'s (the paper's reference [5]).
+
+# %%
+%matplotlib inline
+import numpy as np
+from pathrl.analysis.coverage import coverage, n_bins
+from pathrl.bellman import optimal_return
+from pathrl.config import budget, single_thread
+from pathrl.experiments import exploration_runs
+from pathrl.experiments.exploration import PAPER_COVERAGE, method_label
+from pathrl.planning.random_exploration import random_action_states
+from pathrl.widgets import pps_panels as pp
+
+single_thread()
+
+# %% [markdown]
+# ## 1. The LQR-RRT: exploration that ignores the reward
+#
+# The environment (Table 1) is the double integrator $X = (x, \dot x)$, $\dot X = AX + Bu$, $u \in [-1, 1]$, in the box
+# $x \in [-10, 10]$, $\dot x \in [-2.5, 2.5]$, starting at $(0, 0)$, with the reward
+# $\max\big(1 - \tanh\|X - G_1\|,\; 2(1 - \tanh\|X - G_2\|)\big)$: the near goal $G_1 = (-2.5, 0)$ is worth 1, the far goal
+# $G_2 = (6, 0)$ worth 2. An agent that follows the reward's slope from the start finds $G_1$, the local optimum.
+#
+# The planner does not look at the reward at all. Each iteration of the LQR-RRT:
+#
+# 1. samples a state $x_\text{rand}$ uniformly in the box;
+# 2. picks the tree node nearest to it in LQR cost-to-go, $x_\text{near} = \arg\min_{x \in \mathcal T} (x_\text{rand} - x)^\top S\,(x_\text{rand} - x)$,
+#    where $S$ solves the discrete Riccati equation $S = Q + A_d^\top S A_d - A_d^\top S B_d (R + B_d^\top S B_d)^{-1} B_d^\top S A_d$
+#    with weights scaled to the state box ($Q = \mathrm{diag}(1/10^2, 1/2.5^2)$);
+# 3. steers from $x_\text{near}$ toward $x_\text{rand}$ with a finite-horizon QP over $H = 10$ steps of $\Delta t = 0.1$,
+#    $\min_w \sum_{k=1}^{H} \|L(x_k - x_\text{rand})\|^2 + \rho\|w\|^2$ subject to $x_{k+1} = A_d x_k + B_d w_k$ and $|w_k| \le 1$
+#    (with a soft state box);
+# 4. runs the controls through the environment's own dynamics: every step is a transition $(s, a, r, s')$ of the dataset
+#    $\mathcal D$, and every state reached becomes a node.
+#
+# PPS then puts all of $\mathcal D$ into SAC's replay buffer and trains SAC offline (Section 2). First we grow a seeded tree;
+# `pp.grown_tree` keeps it in memory, so the widget below only slices it.
+
+# %%
+max_steps = budget(100_000, 2_000)
+tree = pp.grown_tree(max_steps, seed=0, progress=True)
+print(f"{len(tree)} transitions (s, a, r, s'), {len(tree.nodes)} nodes; actions in [-1, 1], "
+      f"rewards in [{tree.rewards.min():.3f}, {tree.rewards.max():.3f}]")
+
+# %% [markdown]
+# ## 2. Coverage (Section 3, Table 2)
+#
+# The paper measures exploration by coverage: split the state box into $B \times B$ equal bins and count the non-empty ones,
+#
+# $$\text{coverage} = 100\% \cdot \frac{\#\{\text{bins holding a state}\}}{B^2}, \qquad B = \Big\lfloor \sqrt{N/5} \Big\rfloor,$$
+#
+# so that $N$ samples would put 5 in each bin on average ($B = 141$ for the paper's $N = 10^5$). The same rule at every budget:
+# the seeded tree after a few budgets, and an agent acting uniformly at random in 100-step episodes for $10^5$ steps, the
+# no-learning version of what the deep-RL agents explore.
+
+# %%
+# NBVAL_CHECK_OUTPUT
+for n in (500, 1_000, 2_000):
+    print(f"LQR-RRT, seed 0, {n:>6} steps, {n_bins(n):>3}x{n_bins(n)} bins: coverage {coverage(tree.next_states[:n]):.2f}%")
+for es in (False, True):
+    states = random_action_states(100_000, seed=0, exploring_starts=es)
+    print(f"random actions{' + ES' if es else '     '}, 100000 steps, {n_bins(100_000)}x{n_bins(100_000)} bins: "
+          f"coverage {coverage(states):.2f}%")
+
+# %% [markdown]
+# Acting at random from $(0, 0)$ covers about what the paper's deep-RL agents covered without exploring starts
+# (15.5-20.8%): random forces on a double integrator mostly cancel, so the state diffuses slowly around the start. With
+# exploring starts it covers more than the paper's agents with them (59-61%), which leave the uniform starts to gather at
+# the goals.
+#
+# ## 3. The tree growing (Figure 2)
+#
+# The tree over the reward heatmap of Figure 2, with the reward's marginals, and (right) the coverage against the budget for the
+# tree and for random actions, with the paper's Table 2 at $N = 10^5$. From the one start $(0, 0)$, the QP steering drives the
+# state into the fast corners of the box that random forces almost never reach; only exploring starts, which reset the system
+# anywhere in the box, let random actions keep up.
+
+# %%
+cov, fig = pp.rrt_snapshot(max_steps, seed=0, max_steps=max_steps)
+print(f"coverage after {max_steps} steps: {cov:.1f}% (the paper's PPS after 1e5 steps: {PAPER_COVERAGE[('pps', False)]}%)")
+fig.savefig("figures/05_rrt_tree.png", dpi=100)
+fig
+
+# %% [markdown]
+# Move the slider to see the tree at any budget, and pick another seed (its tree is grown once, then sliced; live in
+# JupyterLab):
+
+# %%
+pp.rrt_panel(max_steps, seed=0)
+
+# %% [markdown]
+# ## 4. The committed full reproduction
+#
+# `pathrl reproduce exploration` reruns the paper: 11 seeds of DDPG, PPO and SAC (Stable Baselines 2 settings, 100-step episodes,
+# $10^5$ env steps) without and with exploring starts (ES), and of PPS (an LQR-RRT of $10^5$ steps, then as many SAC gradient steps
+# on its data as online SAC makes). That takes hours, so the notebook loads its committed results from `results/exploration/`
+# instead of training. The reproduction is resumable and writes each run when it finishes; here is what is there now:
+
+# %%
+full = exploration_runs.load_comparison()
+print(full.status())
+
+# %% [markdown]
+# Our coverage beside the paper's Table 2 (ours: mean ± standard deviation over the runs, [number of runs]):
+
+# %%
+pp.coverage_table(full)
+
+# %% [markdown]
+# The occupancy heatmap of each method: the visits of all its runs summed over the bins of the coverage (empty bins are white). Compare
+# where the deep-RL agents without exploring starts go with where the tree goes.
+
+# %%
+fig = pp.occupancy_figure(full)
+fig.savefig("figures/05_occupancy_committed.png", dpi=100)
+fig
+
+# %% [markdown]
+# ## 5. Returns, and their ceiling (Figure 3)
+#
+# Each run's score is the mean undiscounted return of 10 deterministic 100-step evaluation episodes from $(0, 0)$, taken at the end of
+# training, 10 learning episodes apart (for PPS, at checkpoints as far apart in gradient steps). The ceiling is the best possible
+# 100-step return from $(0, 0)$, found by finite-horizon dynamic programming in notebook 01:
+# $V_{100} = 0$, $V_t(s) = \max_a [R(s, a) + V_{t+1}(s')]$, on a fine grid.
+
+# %%
+# NBVAL_CHECK_OUTPUT
+ceiling = optimal_return(start=(0.0, 0.0), horizon=100)
+print(f"optimal 100-step return from (0, 0): {ceiling:.2f}; sitting at G1 for all 100 steps would earn at most 100")
+
+# %% [markdown]
+# The box plots of the run scores with the ceiling, and where each run ends: a run "reaches G2" when at least half of its evaluation
+# episodes end within 0.5 of $G_2$.
+
+# %%
+fig = pp.returns_figure(full, ceiling)
+fig.savefig("figures/05_returns_committed.png", dpi=100)
+display(pp.returns_table(full, ceiling))
+print(pp.verdict(full))
+fig
+
+# %% [markdown]
+# ## 6. A small version, run live
+#
+# The same pipeline, now, on a small budget: `reproduce` with one seed of each method (in quick mode a few hundred steps, so the agents
+# barely learn; in full mode a few thousand). The coverage already separates the planner from the agents; the returns need the full
+# budget.
+
+# %%
+live = exploration_runs.run_live(seeds=1, steps=budget(3_000, 300))
+print(live.status())
+display(pp.coverage_table(live))
+print(pp.verdict(live))
+
+# %%
+fig = pp.occupancy_figure(live)
+fig.savefig("figures/05_occupancy_live.png", dpi=100)
+display(fig)
+fig = pp.returns_figure(live, ceiling)
+fig.savefig("figures/05_returns_live.png", dpi=100)
+fig
+
+# %% [markdown]
+# ## What to take away
+#
+# The tree's data are not biased by reward accumulation (Section 4): the planner spreads its samples over the whole box, including the
+# far goal $G_2$ and the fast states between the goals, while reward-driven exploration from $(0, 0)$ stays near the start and the goal it
+# found first. Exploring starts widen the deep-RL agents' data, but they are impractical, even dangerous, on a real robot; a model and
+# a planner give that breadth without resetting the robot anywhere in its state space.
+#
+# ## Exercises
+#
+# Continue with [`exercises/05_pps_comparison.ipynb`](../exercises/05_pps_comparison.ipynb): write the coverage measure of Table 2
+# yourself, the LQR cost-to-go, and the nearest-node rule of the LQR-RRT.
