@@ -110,7 +110,8 @@ def kernel_env(quick: bool) -> dict:
     return env
 
 
-def execute(nb: nbformat.NotebookNode, cwd: Path = NOTEBOOKS, quick: bool = True, timeout: int = 900):
+def execute(nb: nbformat.NotebookNode, cwd: Path = NOTEBOOKS, quick: bool = True, timeout: int = 900,
+            verbose: bool = False):
     """Run every cell of ``nb`` in a fresh kernel (in ``cwd``) with nbclient; returns ``nb``
     with outputs. Raises ``nbclient.exceptions.CellExecutionError`` on the first failing cell.
 
@@ -119,16 +120,27 @@ def execute(nb: nbformat.NotebookNode, cwd: Path = NOTEBOOKS, quick: bool = True
     and cross their messages. Output widgets are not captured (``widget_registry={}``): nbclient's
     capture of the output of ``ipywidgets.interactive`` panels sometimes stalled a cell until the
     timeout and then failed with an AssertionError in ``remove_output_hook``; uncaptured, a panel's
-    first output is stored as the cell's own output, which static viewers show too."""
+    first output is stored as the cell's own output, which static viewers show too. ``verbose``
+    prints each cell's index and seconds as it completes (to find a slow or stuck cell)."""
     from nbclient import NotebookClient
     from traitlets.config import Config
 
+    started = {}
+
+    def on_start(cell, cell_index):
+        started[cell_index] = time.perf_counter()
+
+    def on_executed(cell, cell_index, execute_reply):
+        if cell.cell_type == "code":
+            print(f"  cell {cell_index:2d}: {time.perf_counter() - started[cell_index]:6.1f} s", flush=True)
+
+    hooks = dict(on_cell_start=on_start, on_cell_executed=on_executed) if verbose else {}
     with tempfile.TemporaryDirectory(prefix="pathrl-kernel-") as tmp:
         config = Config()
         config.KernelManager.transport = "ipc"
         config.KernelManager.ip = os.path.join(tmp, "kernel")
         client = NotebookClient(nb, timeout=timeout, kernel_name="python3", config=config, widget_registry={},
-                                resources={"metadata": {"path": str(cwd)}})
+                                resources={"metadata": {"path": str(cwd)}}, **hooks)
         client.execute(env=kernel_env(quick))
     return nb
 
@@ -160,6 +172,7 @@ def main(argv=None) -> int:
     ap.add_argument("--full", action="store_true", help="execute in full mode (default: quick mode, as nbval)")
     ap.add_argument("--check", action="store_true", help="only check that each .ipynb has its source's cells")
     ap.add_argument("--timeout", type=int, default=900, help="seconds per cell")
+    ap.add_argument("-v", "--verbose", action="store_true", help="print each cell's run time")
     args = ap.parse_args(argv)
     status = 0
     for src in _sources(args.names):
@@ -173,7 +186,7 @@ def main(argv=None) -> int:
         if not args.no_execute:
             t0 = time.perf_counter()
             print(f"executing {target.name} ({'full' if args.full else 'quick'} mode) ...", flush=True)
-            execute(nb, quick=not args.full, timeout=args.timeout)
+            execute(nb, quick=not args.full, timeout=args.timeout, verbose=args.verbose)
             print(f"  {time.perf_counter() - t0:.1f} s")
         nbformat.validate(nb)
         nbformat.write(nb, target)

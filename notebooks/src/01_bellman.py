@@ -110,6 +110,7 @@ for gamma in (0.9, 0.99):
 discount = bp.discount_plot(0.9, streams)
 print(discount.summary())
 discount.figure.savefig("figures/01_discounting.png", dpi=100)
+display(discount.figure)
 bp.discount_panel(streams)
 
 # %% [markdown]
@@ -160,6 +161,8 @@ fig
 #
 # ## Exercises
 #
-# Continue with [`exercises/01_bellman.ipynb`](../exercises/01_bellman.ipynb): implement the Bellman backup and
-# value iteration yourself, measure how the switching $\gamma$ moves with the worth of $G_2$, and compare
-# nearest-node with barycentric discretisation.
+# Continue with [`exercises/01_bellman.ipynb`](../exercises/01_bellman.ipynb): write the discounted return
+# (Eq. 5) and one Bellman optimality backup yourself; its checks compare them with `pathrl.bellman`.
+# To go further: measure how the switching $\gamma$ moves with the worth of $G_2$ (`bellman.discretise` takes the
+# grid, `two_goal_reward` the weights), or discretise with `interpolation="nearest"` on a coarse grid and see
+# value iteration freeze.
