@@ -3,9 +3,10 @@
 Run: OMP_NUM_THREADS=1 .venv/bin/python benchmarks/notebooks.py [01_bellman ...] [--quick]
 Target (issue 6): each notebook <= 300 s in full mode on 2 cores (notebooks load committed full
 results where training would take longer). The notebooks are run one after the other in fresh
-kernels, in ``notebooks/`` as nbval does; outputs are not written back (use
-scripts/build_notebooks.py for that). The load average is printed beside the times, since the
-machine is shared.
+kernels; outputs are not written back (use scripts/build_notebooks.py for that). Each runs in a
+temporary folder that links to everything in ``notebooks/`` but has its own empty ``figures/``, so
+the full-mode figures do not overwrite the committed (quick-mode) ones. The load average is
+printed beside the times, since the machine is shared.
 """
 
 from __future__ import annotations
@@ -13,6 +14,7 @@ from __future__ import annotations
 import argparse
 import importlib.util
 import os
+import tempfile
 import time
 from pathlib import Path
 
@@ -33,13 +35,21 @@ def _builder():
 def time_notebook(path: Path, quick: bool = False, timeout: int = 1800) -> tuple[float, str]:
     """Seconds to execute the notebook at ``path`` in a fresh kernel, and ``"ok"`` or the error."""
     nb = nbformat.read(path, as_version=4)
-    t0 = time.perf_counter()
-    try:
-        _builder().execute(nb, cwd=path.parent, quick=quick, timeout=timeout)
-        status = "ok"
-    except Exception as exc:  # report and go on with the next notebook
-        status = f"{type(exc).__name__}: {str(exc).strip().splitlines()[-1][:60] if str(exc).strip() else ''}"
-    return time.perf_counter() - t0, status
+    builder = _builder()
+    with tempfile.TemporaryDirectory(prefix="pathrl-nb-bench-") as tmp:
+        for entry in path.parent.iterdir():
+            if entry.name != "figures":
+                os.symlink(entry, Path(tmp) / entry.name)
+        (Path(tmp) / "figures").mkdir()
+        t0 = time.perf_counter()
+        try:
+            builder.execute(nb, cwd=Path(tmp), quick=quick, timeout=timeout)
+            status = "ok"
+        except Exception as exc:  # report and go on with the next notebook
+            lines = str(exc).strip().splitlines()
+            status = f"{type(exc).__name__}: {lines[-1][:60] if lines else ''}"
+        seconds = time.perf_counter() - t0
+    return seconds, status
 
 
 def main(argv=None) -> None:
