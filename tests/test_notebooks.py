@@ -1,16 +1,12 @@
-"""The course notebooks: structure checks, sources in sync, and an nbval run of each in quick mode.
+"""The course notebooks: structure checks and sources in sync.
 
 Every ``notebooks/NN_name.ipynb`` is checked, so notebooks added later are covered without
-changing this file. The nbval runs are subprocesses (``pytest --nbval-lax --nbval-current-env``
-on one notebook each, with ``PATHRL_QUICK=1``), so no conftest is needed and a failing notebook
-names itself.
+changing this file. The notebooks themselves run under nbval in the same pytest call
+(``scripts/test`` passes ``--nbval-lax --nbval-current-env notebooks``), in quick mode.
 """
 
 import importlib.util
-import os
 import re
-import subprocess
-import sys
 from pathlib import Path
 
 import nbformat
@@ -95,14 +91,3 @@ def test_builder_parses_the_percent_format(tmp_path):
     src.write_text("# %%%% bad\n")
     with pytest.raises(ValueError, match="marker"):
         builder.build(src)
-
-
-@pytest.mark.slow
-@pytest.mark.parametrize("path", NOTEBOOKS, ids=IDS)
-def test_nbval_quick_mode(path):
-    env = dict(os.environ, PATHRL_QUICK="1", OMP_NUM_THREADS="1")
-    env.pop("MPLBACKEND", None)
-    cmd = [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", "--nbval-lax", "--nbval-current-env",
-           "--nbval-cell-timeout=600", str(path.relative_to(ROOT))]
-    run = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True, timeout=1800)
-    assert run.returncode == 0, f"nbval failed on {path.name}:\n{run.stdout[-6000:]}\n{run.stderr[-2000:]}"
