@@ -6,7 +6,7 @@ import torch
 import torch.nn as nn
 
 from pathrl.envs.double_integrator import DoubleIntegratorEnv
-from pathrl.rl.agents import DDPG_NOISE_SIGMA, PRESETS, SB2DDPG, make_agent, preset_kwargs
+from pathrl.rl.agents import DDPG_NOISE_SIGMA, PRESETS, SB2DDPG, gaussian_noise, make_agent, preset_kwargs
 
 
 def _activations(module):
@@ -39,20 +39,24 @@ def test_sb2_sac_holds_sac_defaults():
     assert m.ent_coef == "auto"
 
 
-def test_sb2_ddpg_has_two_learning_rates_and_gaussian_noise():
+def test_sb2_ddpg_has_two_learning_rates_and_no_noise():
     m = make_agent("ddpg", DoubleIntegratorEnv(), preset="sb2")
     assert isinstance(m, SB2DDPG)
     assert (m.batch_size, m.buffer_size, m.gradient_steps) == (128, 50_000, 50)
     assert m.train_freq.frequency == 100 and m.tau == pytest.approx(0.001)
-    assert np.allclose(m.action_noise._sigma, DDPG_NOISE_SIGMA)
+    assert m.action_noise is None  # SB2's default (see the module docstring)
     m.learn(200)  # one training round after 100 steps sets the rates
     assert m.actor.optimizer.param_groups[0]["lr"] == pytest.approx(1e-4)
     assert m.critic.optimizer.param_groups[0]["lr"] == pytest.approx(1e-3)
     assert _linear_sizes(m.actor.mu)[:2] == [64, 64]
 
 
-def test_ddpg_noise_can_be_switched_off_as_in_sb2():
-    assert make_agent("ddpg", DoubleIntegratorEnv(), action_noise=None).action_noise is None
+def test_ddpg_noise_per_preset_and_override():
+    m = make_agent("ddpg", DoubleIntegratorEnv(), preset="path_following")
+    assert np.allclose(m.action_noise._sigma, DDPG_NOISE_SIGMA)
+    assert make_agent("ddpg", DoubleIntegratorEnv(), preset="path_following", action_noise=None).action_noise is None
+    m = make_agent("ddpg", DoubleIntegratorEnv(), action_noise=gaussian_noise(0.3, 1))
+    assert np.allclose(m.action_noise._sigma, 0.3)
 
 
 def test_sb3_preset_is_sb3_defaults():

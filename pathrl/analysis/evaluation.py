@@ -124,7 +124,7 @@ def return_boxplot(
         ax.scatter(np.full(len(d), i) + 0.12, d, s=10, color="0.3", zorder=3)
     if ceiling is not None:
         ax.axhline(ceiling, color="tab:red", ls="--", lw=1.2, label=f"optimal return {ceiling:.1f}")
-        ax.legend(loc="lower right", fontsize=8)
+        ax.legend(loc="best", fontsize=8)
     ax.set_ylabel("return (mean of the evaluation episodes)")
     ax.set_title(title, fontsize=10)
     fig.tight_layout()

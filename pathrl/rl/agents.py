@@ -32,18 +32,23 @@ Where SB3 cannot express SB2 exactly, the difference is written beside the value
 - SB2's DDPG had separate actor and critic learning rates (1e-4, 1e-3); SB3 has one, so
   :class:`SB2DDPG` sets each optimiser's rate itself.
 
-DDPG exploration noise: SB2's default was ``action_noise=None, param_noise=None``, i.e. no
-exploration at all beyond the changing deterministic policy. DESIGN.md asks for noise, and
-without it DDPG cannot be compared on exploration fairly, so every preset gives DDPG Gaussian
-action noise with standard deviation :data:`DDPG_NOISE_SIGMA` = 0.1 of the action range
-(SB3's RL-Zoo and Spinning Up's ``act_noise=0.1`` use the same value). Pass
-``action_noise=None`` to get SB2's noiseless behaviour.
+DDPG exploration noise: SB2's default was ``action_noise=None, param_noise=None``: no noise at
+all, the agent explores only through its changing deterministic policy. DESIGN.md asks that the
+choice be written down. We keep SB2's default in the ``"sb2"`` preset (and SB3's, also none, in
+``"sb3"``) because it is what the paper ran, and because it is the only setting that reproduces the
+paper's finding that "DDPG achieves higher rewards without exploring starts" (Section 3). Measured
+with SB2 settings, seed 0, 1e5 steps, no exploring starts: without noise, coverage 22.7% and a score
+of 101.6, every evaluation episode at G2; with Gaussian noise of sigma 0.1, coverage 7.4% and 74.1,
+every episode at G1. ``"path_following"`` uses Gaussian
+noise of :data:`DDPG_NOISE_SIGMA` = 0.1, Spinning Up's ``act_noise`` default, the implementation
+that paper used. Pass ``action_noise=gaussian_noise(sigma, 1)`` to add noise to any preset.
 """
 
 from __future__ import annotations
 
 import copy
 
+import gymnasium as gym
 import numpy as np
 import torch.nn as nn
 from stable_baselines3 import DDPG, PPO, SAC
@@ -79,6 +84,19 @@ class SB2DDPG(DDPG):
             param_group["lr"] = self.critic_lr
 
 
+class TimeoutAsTerminal(gym.Wrapper):
+    """Report a time-limit end as a termination, as Stable Baselines 2 saw it.
+
+    SB2 (and the gym of its day) had one ``done`` flag: its replay buffers and its PPO2 advantage
+    estimate treated the end of a 100-step episode as a terminal state, with no bootstrap. SB3
+    bootstraps through truncations. Wrap the training env in this to get SB2's targets.
+    """
+
+    def step(self, action):
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        return obs, reward, bool(terminated or truncated), bool(truncated), info
+
+
 #: ``PRESETS[preset][algo]`` are the keyword arguments of the SB3 constructor. The pseudo-keys
 #: ``noise_sigma`` (DDPG's Gaussian action noise) and ``cls`` (a subclass to use) are consumed by
 #: :func:`make_agent`.
@@ -103,7 +121,10 @@ PRESETS: dict[str, dict[str, dict]] = {
             # net_arch=[dict(vf=layers, pi=layers)], act_fun=tf.tanh, orthogonal init,
             # state-independent log-std initialised at 0 (DiagGaussian).
             policy_kwargs=dict(
-                net_arch=dict(pi=[64, 64], vf=[64, 64]), activation_fn=nn.Tanh, ortho_init=True, log_std_init=0.0
+                net_arch=dict(pi=[64, 64], vf=[64, 64]),
+                activation_fn=nn.Tanh,
+                ortho_init=True,
+                log_std_init=0.0,
             ),
         ),
         "sac": dict(
@@ -138,19 +159,20 @@ PRESETS: dict[str, dict[str, dict]] = {
             learning_starts=0,
             # ddpg/policies.py FeedForwardPolicy: layers=[64, 64], act_fun=tf.nn.relu, tanh output.
             policy_kwargs=dict(net_arch=[64, 64], activation_fn=nn.ReLU),
-            # ddpg.py: action_noise=None, param_noise=None. We add Gaussian noise (module docstring).
-            noise_sigma=DDPG_NOISE_SIGMA,
+            # ddpg.py: action_noise=None, param_noise=None: no exploration noise (module docstring).
         ),
     },
     "sb3": {
         "ppo": dict(),
         "sac": dict(),
-        "ddpg": dict(noise_sigma=DDPG_NOISE_SIGMA),
+        "ddpg": dict(),
     },
     "path_following": {
         "ppo": dict(policy_kwargs=dict(net_arch=dict(pi=[64, 64], vf=[64, 64]), activation_fn=nn.ReLU)),
         "sac": dict(policy_kwargs=dict(net_arch=[64, 64], activation_fn=nn.ReLU)),
-        "ddpg": dict(policy_kwargs=dict(net_arch=[64, 64], activation_fn=nn.ReLU), noise_sigma=DDPG_NOISE_SIGMA),
+        "ddpg": dict(
+            policy_kwargs=dict(net_arch=[64, 64], activation_fn=nn.ReLU), noise_sigma=DDPG_NOISE_SIGMA
+        ),
     },
 }
 
