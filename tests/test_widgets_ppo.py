@@ -80,6 +80,28 @@ def test_reward_curves_figure_one_panel_per_entry():
     np.testing.assert_allclose(means[1], 0.0)
     with pytest.raises(ValueError, match="panels"):
         pp.reward_curves_figure({})
+    grid = pp.reward_curves_figure(dict(curves, PPOx5=curves["PPO"]), ncols=2)
+    assert len(grid.axes) == 4 and [ax.get_visible() for ax in grid.axes] == [True, True, True, False]
+
+
+def _metrics(x):
+    keys = ("completion_rate", "completion", "mean_cte", "max_cte", "time_to_finish", "reward_per_step")
+    return {k: x for k in keys}
+
+
+def test_metrics_markdown_two_tables_mean_over_seeds():
+    from pathrl.experiments.path_following import Config
+
+    runs = {f"s{k}": dict(algo="ppo", env="path", curriculum=True, seed=k, metrics_random=_metrics(float(k)),
+                          metrics_star=_metrics(10.0)) for k in (1, 3)}
+    runs["pp"] = dict(env="path", tracker="PurePursuit", metrics_random=_metrics(0.5), metrics_star=_metrics(0.5))
+    text = pp.metrics_markdown(runs, [Config("ppo", "path", True)])
+    random_part, star_part = text.split("**The star path**")
+    assert "Random polylines" in random_part and "| PPO UnicyclePath, curriculum | 2 | 2.00 ± 1.00" in random_part
+    assert "| PPO UnicyclePath, curriculum | 2 | 10.00 |" not in star_part and "10.00 ± 0.00" in star_part
+    assert "pure pursuit" in random_part and "pure pursuit" in star_part
+    with pytest.raises(ValueError, match="results"):
+        pp.metrics_markdown({}, [Config("ppo", "path", True)])
 
 
 def test_panels_build_headless():
@@ -98,11 +120,14 @@ def test_find_runs_picks_the_largest_budget_sorted_by_seed(tmp_path):
         save_result(tmp_path, f"ddpg-quick-{seed}", _fake_run("ddpg", "path", True, seed, 2_500))
     save_result(tmp_path, "ddpg-nocurr", _fake_run("ddpg", "path", False, 0, 40_000))
     save_result(tmp_path, "ppo", _fake_run("ppo", "path", True, 0, 40_000))
+    save_result(tmp_path, "ppo-x5", dict(_fake_run("ppo", "path", True, 0, 200_000), scale=5))
     runs = find_runs("ddpg", "path", True, tmp_path)
     assert [r["seed"] for r in runs] == [0, 1] and all(r["train_steps"] == 40_000 for r in runs)
     np.testing.assert_array_equal(runs[1]["epoch_reward_per_step"], [1.0, 1.0, 1.0])
     assert len(find_runs("ddpg", "path", False, tmp_path)) == 1
     assert find_runs("sac", "path", True, tmp_path) == []
+    assert [r["train_steps"] for r in find_runs("ppo", "path", True, tmp_path)] == [40_000]  # scale 1 only
+    assert [r["train_steps"] for r in find_runs("ppo", "path", True, tmp_path, scale=5)] == [200_000]
     assert find_runs("ppo", "path", True, tmp_path / "missing") == []
 
 
@@ -150,3 +175,18 @@ def test_ddpg_update_on_replay_bad_input(ddpg_model):
         pp.ddpg_update_on_replay(ddpg_model, 0)
     with pytest.raises(ValueError, match="batch_size"):
         pp.ddpg_update_on_replay(ddpg_model, np.random.default_rng(0), batch_size=0)
+
+
+def test_find_configs_keeps_what_is_there_and_results_of_adds_the_tracker(tmp_path):
+    from pathrl.experiments.path_following import Config
+    from pathrl.experiments.saved_runs import find_configs, results_of
+
+    save_result(tmp_path, "a", _fake_run("ddpg", "path", True, 0, 40_000))
+    save_result(tmp_path, "b", _fake_run("ddpg", "path", True, 1, 40_000))
+    save_result(tmp_path, "pp", dict(env="path", tracker="PurePursuit", metrics_random={"n_episodes": 3}))
+    have, missing = Config("ddpg", "path", True), Config("ppo", "path", True, scale=5)
+    found = find_configs([have, missing], tmp_path)
+    assert list(found) == [have] and [r["seed"] for r in found[have]] == [0, 1]
+    res = results_of(found, ("path", "pid"), tmp_path)
+    assert sorted(res) == ["classical-path", "ddpg-path-curriculum-s0", "ddpg-path-curriculum-s1"]
+    assert results_of({}, (), tmp_path) == {}

@@ -93,8 +93,8 @@ pp.clip_panel(epsilon=0.2)
 # 3. **Targets**: move the target networks $w', \phi'$ a little towards the learned ones,
 #    $\theta' \leftarrow \tau\theta + (1-\tau)\theta'$, so the regression target of step 1 changes slowly.
 #
-# The policy is deterministic, so exploration comes from noise added to its actions (Gaussian, 0.1 of the action
-# range here; see `pathrl.rl.agents`). The target and the soft update on three transitions and a two-parameter "network":
+# The policy is deterministic, so exploration comes from noise added to its actions (Gaussian, standard deviation
+# 0.1 in the policy's $[-1, 1]$ action scale; see `pathrl.rl.agents`). The target and the soft update on three transitions and a two-parameter "network":
 
 # %%
 # NBVAL_CHECK_OUTPUT
@@ -110,8 +110,9 @@ for step in range(1, 4):
 
 # %% [markdown]
 # After $k$ soft updates the target has covered $1 - (1-\tau)^k$ of the way to a fixed online network, so it trails
-# the online network by about $1/\tau$ updates. SB3's DDPG uses $\tau = 0.005$ (200 updates); the Stable Baselines
-# version the papers used had $\tau = 0.001$. Move $\tau$ and watch the target follow a parameter that jumps:
+# the online network by about $1/\tau$ updates. SB3's DDPG uses $\tau = 0.005$ (200 updates), as does Spinning Up's
+# (`polyak=0.995`), which the path-following authors used; Stable Baselines 2, used by the PPS paper, had
+# $\tau = 0.001$. Move $\tau$ and watch the target follow a parameter that jumps:
 
 # %%
 soft = pp.soft_update_plot(tau=0.005)
@@ -152,14 +153,12 @@ print(update.summary())
 
 # %%
 live = dict(steps_per_epoch=budget(400, 100), epochs=budget(25, 25), warmup_epochs=pf.WARMUP_EPOCHS,
-            n_eval_random=budget(5, 3), n_eval_star=budget(2, 2))
+            n_eval_random=budget(5, 3), n_eval_star=budget(2, 2), n_epoch_eval=1)
 runs = {}
 for algo in ("ppo", "ddpg"):
-    runs[algo] = pf.train_run(algo, "path", curriculum=True, seed=0, progress=True, **live)
-    r = runs[algo]
-    print(f"{algo.upper()}: {r['train_steps']} steps in {r['train_seconds']:.0f} s ({r['ms_per_step']:.1f} ms/step); "
-          f"evaluation: path covered {r['metrics_random']['completion']:.2f} (random), "
-          f"{r['metrics_star']['completion']:.2f} (star)")
+    runs[algo] = r = pf.train_run(algo, "path", curriculum=True, seed=0, progress=True, **live)
+    print(f"{algo.upper()}: {r['train_steps']} steps, {r['ms_per_step']:.1f} ms of CPU per step; evaluation: "
+          f"path covered {r['metrics_random']['completion']:.2f} (random), {r['metrics_star']['completion']:.2f} (star)")
 
 # %%
 fig = pp.reward_curves_figure(
@@ -174,31 +173,36 @@ fig
 # DDPG updates after every step but costs several times more per step. Gaps in a curve are epochs in which no
 # episode ended. For the paper's comparison we need longer runs and several seeds: `pathrl reproduce
 # path-following` trains 40 epochs of 1000 steps for 3 seeds per configuration and commits its results to
-# `results/path_following/`. Here they are (loaded, not retrained):
+# `results/path_following/`. Here they are (loaded, not retrained), with a third configuration: PPO given about
+# DDPG's CPU time (5 times the env steps). Each panel shows the training episodes (with exploration, the paper's
+# curve) and the deterministic policy evaluated at the end of every epoch:
 
 # %%
-full = {algo: saved_runs.find_runs(algo, "path", True) for algo in ("ppo", "ddpg")}
-if all(full.values()):
-    fig = pp.reward_curves_figure(
-        {f"{algo.upper()}, {r[0]['train_steps']} steps": {"curriculum": np.stack([x["epoch_reward_per_step"] for x in r])}
-         for algo, r in full.items()},
-        warmup_epochs=pf.WARMUP_EPOCHS, lookahead=pf.ENV_KWARGS["lookahead"],
-        title="committed full runs (results/path_following)")
+configs = [pf.Config("ppo", "path", True), pf.Config("ddpg", "path", True), pf.Config("ppo", "path", True, scale=5)]
+full = saved_runs.find_configs(configs)
+print("committed:", "; ".join(f"{c.label}: {len(rs)} seeds of {rs[0]['train_steps']} steps" for c, rs in full.items())
+      or "nothing yet (run `pathrl reproduce path-following`)")
+if full:
+    curves = {c.label: {"training episodes": np.stack([r["epoch_reward_per_step"] for r in rs]),
+                        "deterministic policy": np.stack([r["epoch_det_reward_per_step"] for r in rs])}
+              for c, rs in full.items()}
+    fig = pp.reward_curves_figure(curves, warmup_epochs=pf.WARMUP_EPOCHS, lookahead=pf.ENV_KWARGS["lookahead"],
+                                  title="committed full runs (results/path_following)")
     fig.savefig("figures/03_reward_curves_full.png", dpi=100)
-    results = {f"{a}-{x['seed']}": x for a, r in full.items() for x in r}
-    classical = saved_runs.find_classical("path")
-    if classical is not None:
-        results["classical"] = classical
-    rows = pf.metrics_rows(results, configs=[("ppo", "path", True), ("ddpg", "path", True)])
-    display(fig, Markdown(pf.markdown_table(rows)))
-else:
-    print("no committed full results in results/path_following/ yet: run `pathrl reproduce path-following`")
+    display(fig, Markdown(pp.metrics_markdown(saved_runs.results_of(full, ["path"]), list(full))))
 
 # %% [markdown]
 # The dashed line is the per-step peak $10 + \pi$ of Eq. 9: facing the target, closer than $1/\sqrt{10}$, not
-# turning. The paper found PPO above DDPG in both phases and converging much faster during the warm-up; compare
-# the two panels and the table (completion rate, cross-track error) with that claim, and with the classical
-# pure-pursuit tracker in the last rows. Notebook 04 asks what the curriculum itself contributes.
+# turning. The paper found PPO above DDPG in both phases, converging much faster during the warm-up. Counted in
+# environment steps, the committed runs say the opposite: after $4 \times 10^4$ steps DDPG earns about 9 per step and
+# finishes every random and star evaluation path, while PPO is still near or below zero and finishes none (it has
+# made only 20 updates of 2048 steps each). Counted in computation, the picture changes: a PPO step costs about
+# 0.6 ms of CPU here and a DDPG step about 3.2 ms (DDPG takes a gradient step for every environment step). Given
+# about DDPG's CPU time, $2 \times 10^5$ steps (third panel), PPO reaches 6.4-9.2 per step over its seeds,
+# finishes every path too, and keeps closer to it (mean cross-track error 0.008-0.021 m, against DDPG's
+# 0.019-0.043 m). Which algorithm is "better" depends on what is scarce: samples (DDPG's replay buffer reuses each
+# one many times) or computation (the paper's "computationally more efficient" PPO). Notebook 04 asks what the
+# curriculum itself contributes.
 #
 # ## Exercises
 #

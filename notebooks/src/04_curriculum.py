@@ -41,7 +41,8 @@ fig
 
 # %% [markdown]
 # On the line, every episode asks the same thing: reach one point, then drive straight. The random polylines turn
-# by 60 to 150 degrees at every vertex; the star (only for evaluation) has ten short sides and ten sharp corners.
+# by 60 to 150 degrees at every vertex; the star (only for evaluation) has ten short sides, with a sharp corner
+# between each two.
 #
 # In code the curriculum is an SB3 callback, `pathrl.rl.curriculum.PathCurriculum`: the training env starts on
 # `"line"`, and once `warmup_epochs * steps_per_epoch` environment steps are done the callback switches every
@@ -51,11 +52,11 @@ fig
 
 # %%
 live = dict(steps_per_epoch=budget(400, 100), epochs=budget(25, 25), warmup_epochs=pf.WARMUP_EPOCHS,
-            n_eval_random=budget(5, 3), n_eval_star=budget(3, 2))
+            n_eval_random=budget(5, 3), n_eval_star=budget(3, 2), n_epoch_eval=1)
 runs = {}
 for curriculum in (True, False):
     runs[curriculum] = r = pf.train_run("ddpg", "path", curriculum, seed=0, progress=True, **live)
-    print(f"{pf.config_label('ddpg', 'path', curriculum)}: {r['train_steps']} steps in {r['train_seconds']:.0f} s; "
+    print(f"{pf.Config('ddpg', 'path', curriculum).label}: {r['train_steps']} steps in {r['train_seconds']:.0f} s; "
           f"evaluation: path covered {r['metrics_random']['completion']:.2f} (random), "
           f"{r['metrics_star']['completion']:.2f} (star)")
 
@@ -77,32 +78,35 @@ fig
 # During the warm-up the curriculum run earns more per step than the run on random paths: the line is an easier
 # task. That alone says nothing about the curriculum's use: what counts is how the agent does *after* the switch,
 # and on paths it never trained on. One short seed cannot tell; the committed full runs (`pathrl reproduce
-# path-following`: 40 epochs of 1000 steps, 3 seeds per configuration, PPO and DDPG) can:
+# path-following`: 40 epochs of 1000 steps, 3 seeds per configuration, PPO and DDPG) can. The top row is the
+# training episodes (the paper's Figure 3), the bottom row the deterministic policy evaluated at the end of each
+# epoch (on the line during the warm-up, then on random polylines); the tables evaluate the final policies:
 
 # %%
-configs = [("ppo", "path", True), ("ppo", "path", False), ("ddpg", "path", True), ("ddpg", "path", False)]
-full = {c: saved_runs.find_runs(*c) for c in configs}
-if all(full.values()):
+configs = [pf.Config(algo, "path", curriculum) for algo in ("ppo", "ddpg") for curriculum in (True, False)]
+full = saved_runs.find_configs(configs)
+print("committed:", "; ".join(f"{c.label}: {len(rs)} seeds" for c, rs in full.items())
+      or "nothing yet (run `pathrl reproduce path-following`)")
+if full:
     curves = {}
-    for algo, env_key, curriculum in configs:
-        stack = np.stack([x["epoch_reward_per_step"] for x in full[(algo, env_key, curriculum)]])
-        curves.setdefault(algo.upper(), {})["curriculum" if curriculum else "no curriculum"] = stack
+    for key, what in (("epoch_reward_per_step", "training episodes"), ("epoch_det_reward_per_step", "deterministic")):
+        for c, rs in full.items():
+            panel = curves.setdefault(f"{c.algo.upper()}, {what}", {})
+            panel["curriculum" if c.curriculum else "no curriculum"] = np.stack([r[key] for r in rs])
     fig = pp.reward_curves_figure(curves, warmup_epochs=pf.WARMUP_EPOCHS, lookahead=pf.ENV_KWARGS["lookahead"],
-                                  title="committed full runs (results/path_following)")
+                                  title="committed full runs (results/path_following)", ncols=2)
     fig.savefig("figures/04_curriculum_full.png", dpi=100)
-    results = {f"{pf.config_name(*c)}-{x['seed']}": x for c, rs in full.items() for x in rs}
-    classical = saved_runs.find_classical("path")
-    if classical is not None:
-        results["classical-path"] = classical
-    display(fig, Markdown(pf.markdown_table(pf.metrics_rows(results, configs))))
-else:
-    print("no committed full results in results/path_following/ yet: run `pathrl reproduce path-following`")
+    display(fig, Markdown(pp.metrics_markdown(saved_runs.results_of(full, ["path"]), list(full))))
 
 # %% [markdown]
 # The paper claims the curriculum "still allows the algorithms to converge, particularly for DDPG which is more
-# brittle to converge". Read the curves after the warm-up line and the completion rates in the table: where the
-# curriculum and no-curriculum rows differ by less than their spread over seeds, the claim is not shown by these
-# runs.
+# brittle to converge". In the committed runs (3 seeds of 4e4 steps each) it matters for DDPG. With the curriculum,
+# DDPG's deterministic policy earns about 9 per step by epoch 5, keeps it after the switch to random polylines, and
+# every seed finishes every random and star evaluation path. Without it, DDPG learns more slowly and its seeds
+# spread widely (the band): one seed finishes only 70% of the random paths. PPO learns neither way in this budget
+# (its reward per step stays near or below zero, and it finishes no path; notebook 03 gives it five times the steps).
+# So here the curriculum speeds up and steadies the algorithm that learns; it does not rescue one that does not.
+# Read the spread too: with 3 seeds, a difference smaller than the band is not shown by these runs.
 #
 # ## 2. The learned robot beside pure pursuit
 #
@@ -117,7 +121,7 @@ pursuit = pf.classical_run("path", n_eval_random=live["n_eval_random"], n_eval_s
 for kind in ("random", "star"):
     m = pursuit[f"metrics_{kind}"]
     print(f"pure pursuit, {kind:6s}: completion rate {m['completion_rate']:.2f}, mean CTE {m['mean_cte']:.3f} m, "
-          f"max CTE {m['max_cte']:.3f} m, time to finish {m['time_to_finish']:.1f} s")
+          f"time to finish {m['time_to_finish']:.1f} s, reward per step {m['reward_per_step']:.2f}")
 
 # %% [markdown]
 # The animation shows the first random-polyline episode and the first star episode of DDPG trained with the
@@ -126,15 +130,20 @@ for kind in ("random", "star"):
 # starts at the black triangle.
 
 # %%
-committed_rl, committed_pp = saved_runs.find_runs("ddpg", "path", True), saved_runs.find_classical("path")
-if committed_rl and committed_pp:
-    rl, classical, where = committed_rl[0], committed_pp, f"{committed_rl[0]['train_steps']} steps"
-else:
-    rl, classical, where = runs[True], pursuit, f"live, {runs[True]['train_steps']} steps"
-anim = animate_episodes(cp.comparison_episodes(rl, classical, f"DDPG ({where})", "pure pursuit"), frames=40, ncols=2)
+committed = saved_runs.find_runs("ddpg", "path", True)
+rl = committed[0] if committed else runs[True]
+where = f"seed 0, {rl['train_steps']} steps" + ("" if committed else ", live")
+anim = animate_episodes(cp.comparison_episodes(rl, pursuit, f"DDPG ({where})", "pure pursuit"), frames=32, ncols=2)
 html = anim.to_jshtml()
 anim.figure.savefig("figures/04_episodes.png", dpi=100)
 HTML(html)
+
+# %% [markdown]
+# DDPG follows the path about as closely as pure pursuit (committed evaluation on 20 random polylines: a mean
+# cross-track error of 0.030 m against 0.034 m) but takes about three times as long (57 s against 18 s), and yet it
+# earns about twice the reward per step (10.4 against 5.4). Eq. 9 pays for every step spent facing a close target and
+# nothing for progress, so a slow robot that hugs its target maximises the return; pure pursuit was built to follow
+# the path, not to maximise Eq. 9. The agent optimises the reward we wrote, which is not quite the task we meant.
 
 # %% [markdown]
 # ## 3. Choosing the gains yourself: `UnicyclePID-v0`
@@ -177,22 +186,24 @@ cp.pid_panel(path="star", seed=0)
 
 # %% [markdown]
 # An RL agent on this env has an easier job than on `UnicyclePath-v0` (the controller already steers towards the
-# path) but also less freedom: it cannot go faster than 0.6 m/s or cut a corner on purpose. The committed results
-# compare PPO and DDPG choosing gains, with and without the curriculum, against the fixed gains:
+# path) but also less freedom: the point moves at a fixed 0.6 m/s, and the agent steers only through how strongly
+# the controller reacts to the error. The committed results compare agents choosing gains (PPO with and without
+# the curriculum, DDPG with it) against the fixed gains:
 
 # %%
-configs_pid = [("ppo", "pid", True), ("ppo", "pid", False), ("ddpg", "pid", True), ("ddpg", "pid", False)]
-full_pid = {c: saved_runs.find_runs(*c) for c in configs_pid}
-results = {f"{pf.config_name(*c)}-{x['seed']}": x for c, rs in full_pid.items() for x in rs}
-fixed = saved_runs.find_classical("pid")
-if fixed is not None:
-    results["classical-pid"] = fixed
-if results:
-    display(Markdown(pf.markdown_table(pf.metrics_rows(results, configs_pid))))
+full_pid = saved_runs.find_configs([c for c in pf.CONFIGS if c.env == "pid"])
+if full_pid:
+    display(Markdown(pp.metrics_markdown(saved_runs.results_of(full_pid, ["pid"]), list(full_pid))))
 else:
     print("no committed full results in results/path_following/ yet: run `pathrl reproduce path-following`")
 
 # %% [markdown]
+# Every method finishes every path here: the controller does the steering, and the agent only tunes it. The gains
+# are not worthless, though. The fixed gains keep the point closest to the path (a mean cross-track error of about
+# 0.003 m), PPO's gains come next and DDPG's last; and PPO, which learned nothing on `UnicyclePath-v0` in the same
+# budget, reaches the fixed gains' reward per step here. The easier formulation is easier to learn, and a
+# classical controller tuned by hand is still hard to beat on it.
+#
 # ## Exercises
 #
 # Continue with [`exercises/04_curriculum.ipynb`](../exercises/04_curriculum.ipynb): compute what the robot sees,

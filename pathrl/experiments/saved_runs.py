@@ -32,12 +32,15 @@ def _records(folder) -> list[tuple[str, dict]]:
     return out
 
 
-def find_runs(algo: str, env_key: str, curriculum: bool, folder=None) -> list[dict]:
+def find_runs(algo: str, env_key: str, curriculum: bool, folder=None, scale: int = 1) -> list[dict]:
     """The finished training runs of ``(algo, env_key, curriculum)`` in ``folder`` (default
-    :data:`RESULTS_DIR`) with the largest ``train_steps`` there, sorted by seed; ``[]`` if none."""
+    :data:`RESULTS_DIR`) with the largest ``train_steps`` there, sorted by seed; ``[]`` if none.
+    ``scale`` selects the runs given ``scale`` times the budget's epochs (a result without a
+    ``scale`` counts as 1), as :class:`pathrl.experiments.path_following.Config` names them."""
+    key = (algo, env_key, curriculum, scale)
     recs = [
         (name, r) for name, r in _records(folder)
-        if not r.get("tracker") and (r.get("algo"), r.get("env"), r.get("curriculum")) == (algo, env_key, curriculum)
+        if not r.get("tracker") and (r.get("algo"), r.get("env"), r.get("curriculum"), r.get("scale", 1)) == key
     ]
     if not recs:
         return []
@@ -59,3 +62,28 @@ def find_classical(env_key: str, folder=None) -> dict | None:
 
     name, _ = max(recs, key=lambda nr: n_eval(nr[1]))
     return load_result(Path(RESULTS_DIR if folder is None else folder), name)
+
+
+def find_configs(configs, folder=None) -> dict:
+    """``{config: runs}`` (:func:`find_runs`) for each of ``configs`` (objects with ``algo``,
+    ``env``, ``curriculum`` and ``scale``, such as
+    :class:`pathrl.experiments.path_following.Config`) that has runs in ``folder``; configurations
+    without runs are left out, so a partial reproduction shows what it has."""
+    found = {}
+    for c in configs:
+        runs = find_runs(c.algo, c.env, c.curriculum, folder, scale=getattr(c, "scale", 1))
+        if runs:
+            found[c] = runs
+    return found
+
+
+def results_of(runs_by_config: dict, classical_envs=(), folder=None) -> dict:
+    """One ``{job name: result}`` dict (what ``metrics_rows`` takes) of the runs of
+    :func:`find_configs` and of the classical tracker of each env key in ``classical_envs``
+    found in ``folder``."""
+    out = {f"{c.name}-s{r['seed']}": r for c, runs in runs_by_config.items() for r in runs}
+    for env_key in classical_envs:
+        r = find_classical(env_key, folder)
+        if r is not None:
+            out[f"classical-{env_key}"] = r
+    return out

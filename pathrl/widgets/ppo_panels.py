@@ -215,17 +215,21 @@ def ddpg_update_on_replay(model, rng: np.random.Generator, batch_size: int = 64)
 
 # ----------------------------------------------------------------------------- reward curves
 def reward_curves_figure(panels: dict, warmup_epochs: int | None = None, lookahead: float | None = None,
-                         title: str = "average reward per step of the episodes in each epoch") -> Figure:
+                         title: str = "average reward per step of the episodes in each epoch",
+                         ncols: int | None = None) -> Figure:
     """Fig. 3 of the path-following paper, one panel per entry of ``panels``
-    (``{panel title: {label: array (n_seeds, n_epochs)}}``), side by side with a shared y axis,
-    drawn by :func:`pathrl.analysis.path_metrics.plot_reward_curves` (with the ``10 + pi`` peak).
-    Epochs in which no episode ended are NaN: gaps in a curve, with each epoch's mean as a dot."""
+    (``{panel title: {label: array (n_seeds, n_epochs)}}``) in ``ncols`` columns (default: one
+    row), with a shared y axis, drawn by :func:`pathrl.analysis.path_metrics.plot_reward_curves`
+    (with the ``10 + pi`` peak). Epochs in which no episode ended are NaN: gaps in a curve, with
+    each epoch's mean as a dot."""
     from pathrl.analysis.path_metrics import plot_reward_curves
 
     if not isinstance(panels, dict) or not panels:
         raise ValueError("panels must be a non-empty dict {title: {label: curves}}")
-    fig = Figure(figsize=(5.5 * len(panels), 4.0), layout="constrained")
-    axes = np.atleast_1d(fig.subplots(1, len(panels), sharey=True))
+    ncols = len(panels) if ncols is None else check_int("ncols", ncols, low=1)
+    nrows = -(-len(panels) // ncols)
+    fig = Figure(figsize=(5.5 * ncols, 4.0 * nrows), layout="constrained")
+    axes = fig.subplots(nrows, ncols, sharey=True, squeeze=False).ravel()
     for ax, (name, curves) in zip(axes, panels.items()):
         with warnings.catch_warnings():  # epochs in which no episode ended are NaN: gaps, not errors
             warnings.filterwarnings("ignore", "Mean of empty slice", RuntimeWarning)
@@ -233,7 +237,26 @@ def reward_curves_figure(panels: dict, warmup_epochs: int | None = None, lookahe
         for line in ax.get_lines():  # dots too, so that an epoch between two gaps still shows
             if not line.get_label().startswith("_"):
                 line.set(marker="o", ms=2.5)
-    for ax in axes[1:]:
-        ax.set_ylabel("")
+    for k, ax in enumerate(axes):
+        if k % ncols:
+            ax.set_ylabel("")
+        ax.set_visible(k < len(panels))
     fig.suptitle(title, fontsize=10)
     return fig
+
+
+def metrics_markdown(results: dict, configs) -> str:
+    """The evaluation metrics of ``results`` (``{name: job result}`` of
+    :mod:`pathrl.experiments.path_following`, training runs and classical trackers) for
+    ``configs``, as two markdown tables, random polylines and the star path (mean +- std over
+    seeds), by :func:`~pathrl.experiments.path_following.metrics_rows`."""
+    from pathrl.experiments.path_following import markdown_table, metrics_rows
+
+    rows = metrics_rows(results, configs)
+    if not rows:
+        raise ValueError("results hold no run of these configs")
+    parts = []
+    for kind, what in (("random", "Random polylines"), ("star", "The star path")):
+        parts.append(f"**{what}** (evaluation, deterministic policies)\n\n"
+                     + markdown_table([r for r in rows if r["paths"] == kind]))
+    return "\n\n".join(parts)
