@@ -229,19 +229,23 @@ def plot_reward_curves(
     ax=None,
     path=None,
     title="Average reward per step of the episodes in each epoch",
+    x_per_epoch: dict | None = None,
+    xlabel: str = "epoch",
 ):
     """Fig. 3: mean (line) and min-max over seeds (band) of each curve, with the 10 + pi peak.
 
     ``curves`` maps a label to an array ``(n_seeds, n_epochs)``. ``warmup_epochs`` draws the end
-    of the curriculum's warm-up; ``lookahead`` draws :func:`on_path_ceiling`. Saved as ``path``
-    (PNG) if given. Returns the figure.
+    of the curriculum's warm-up; ``lookahead`` draws :func:`on_path_ceiling`. ``x_per_epoch``
+    maps labels to the x-axis length of one epoch (e.g. CPU minutes, with ``xlabel``), so
+    curves of different costs share one axis; the warm-up line is drawn only in epochs. Saved as
+    ``path`` (PNG) if given. Returns the figure.
     """
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(7, 4.2)) if ax is None else (ax.figure, ax)
     for label, c in curves.items():
         c = np.atleast_2d(np.asarray(c, dtype=np.float64))
-        x = np.arange(1, c.shape[1] + 1)
+        x = np.arange(1, c.shape[1] + 1) * (1.0 if x_per_epoch is None else x_per_epoch[label])
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", RuntimeWarning)  # epochs without an episode stay NaN
             mean, lo, hi = np.nanmean(c, axis=0), np.nanmin(c, axis=0), np.nanmax(c, axis=0)
@@ -249,20 +253,29 @@ def plot_reward_curves(
         if c.shape[0] > 1:
             ax.fill_between(x, lo, hi, color=line.get_color(), alpha=0.15)
     ax.axhline(PEAK_REWARD, color="k", ls="--", lw=1)
-    ax.annotate(r"peak $10+\pi$", (1, PEAK_REWARD), xytext=(2, -12), textcoords="offset points", fontsize=8)
+    left = ("axes fraction", "data")  # x in axes fraction, y in data
+    ax.annotate(
+        r"peak $10+\pi$",
+        (0.01, PEAK_REWARD),
+        xycoords=left,
+        xytext=(2, -12),
+        textcoords="offset points",
+        fontsize=8,
+    )
     if lookahead is not None:
         ceil = on_path_ceiling(lookahead)
         if abs(ceil - PEAK_REWARD) > 1e-9:
             ax.axhline(ceil, color="gray", ls=":", lw=1)
             ax.annotate(
                 f"on-path ceiling, lookahead {lookahead:g}",
-                (1, ceil),
+                (0.01, ceil),
+                xycoords=left,
                 xytext=(2, -12),
                 textcoords="offset points",
                 fontsize=8,
                 color="gray",
             )
-    if warmup_epochs:
+    if warmup_epochs and x_per_epoch is None:
         ax.axvline(warmup_epochs + 0.5, color="gray", lw=1)
         ax.annotate(
             "end of warm-up",
@@ -272,7 +285,7 @@ def plot_reward_curves(
             fontsize=8,
             color="gray",
         )
-    ax.set_xlabel("epoch")
+    ax.set_xlabel(xlabel)
     ax.set_ylabel("average reward per step of an episode")
     ax.set_title(title, fontsize=10)
     ax.legend(fontsize=7, loc="lower right")

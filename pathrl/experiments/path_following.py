@@ -100,7 +100,7 @@ class Config:
 #: left out to keep the full run near 40 CPU-minutes: on UnicyclePID the gains barely matter
 #: (every fixed gain triple we tried finishes every random path), so the curriculum has nothing
 #: to rescue there. PPO's runs are cheap, so PPO has all four. The ``scale=5`` PPO run has about
-#: the CPU time of a DDPG run (PPO costs about 0.7 ms per step, DDPG about 3.4 ms).
+#: the CPU time of a DDPG run (measured: PPO 0.6 ms of CPU per step, DDPG 3.2 ms).
 CONFIGS = [
     Config("ppo", "path", True),
     Config("ppo", "path", False),
@@ -118,11 +118,11 @@ def settings() -> dict:
 
     Full budget: epochs of 1000 env steps, 15 warm-up epochs and 40 in all (4e4 steps per run,
     2e5 for the ``scale=5`` PPO run), 3 seeds. Why: the paper's Spinning Up default is 4000
-    steps per epoch, but SB3's DDPG with 64x64 nets costs about 3.4 ms of CPU per step on this
-    machine (one thread), so 3 seeds of 1.6e5 steps for each DDPG configuration alone would take
-    over 80 CPU-minutes. At 4e4 steps a DDPG run takes about 2.3 CPU-minutes and a PPO run about
-    half a minute, and the whole reproduction about 40 CPU-minutes. DDPG's curve has levelled
-    off by then in our medium check; PPO's has not, hence the longer PPO run.
+    steps per epoch, but SB3's DDPG with 64x64 nets costs 3.2 ms of CPU per step on this machine
+    (one thread; PPO 0.6 ms), so 3 seeds of 1.6e5 steps for each DDPG configuration alone would
+    take about 75 CPU-minutes. At 4e4 steps a DDPG run takes about 2.1 CPU-minutes and a PPO run
+    25 s; the whole reproduction took 30 CPU-minutes of training (51 wall minutes on the shared
+    machine). DDPG's curve has levelled off by then; PPO's has not, hence the longer PPO run.
     Quick mode: epochs of 100 steps (2500 steps per run), one seed, a few evaluation episodes.
     """
     return dict(
@@ -388,8 +388,9 @@ CURVE_ROWS = (
 )
 
 
-def _curve_panels(results, configs, s, panels, path) -> None:
-    """One column per ``(title, configs)`` panel, one row per entry of :data:`CURVE_ROWS`."""
+def _curve_panels(results, configs, s, panels, path, cpu_axis: bool = False) -> None:
+    """One column per ``(title, configs)`` panel, one row per entry of :data:`CURVE_ROWS`; with
+    ``cpu_axis`` the x-axis is training CPU minutes (each configuration's mean ms per step)."""
     import matplotlib.pyplot as plt
 
     from pathrl.analysis.path_metrics import plot_reward_curves
@@ -397,13 +398,22 @@ def _curve_panels(results, configs, s, panels, path) -> None:
     fig, axes = plt.subplots(2, len(panels), figsize=(7 * len(panels), 8.4), squeeze=False)
     for (key, what), ax_row in zip(CURVE_ROWS, axes):
         for ax, (title, cs) in zip(ax_row, panels):
-            curves = {}
+            curves, x_per_epoch = {}, {}
             for c in cs:
                 runs = [r for r in results.values() if c.matches(r)]
                 if runs:
                     curves[c.label] = np.stack([r[key] for r in runs])
-            lookahead = ENV_KWARGS.get("lookahead")
-            plot_reward_curves(curves, s["warmup_epochs"], lookahead, ax=ax, title=f"{title}: {what}")
+                    ms = np.mean([r["ms_per_step"] for r in runs])
+                    x_per_epoch[c.label] = ms * s["steps_per_epoch"] / 1e3 / 60
+            plot_reward_curves(
+                curves,
+                s["warmup_epochs"],
+                ENV_KWARGS.get("lookahead"),
+                ax=ax,
+                title=f"{title}: {what}",
+                x_per_epoch=x_per_epoch if cpu_axis else None,
+                xlabel="training CPU minutes (one thread)" if cpu_axis else "epoch",
+            )
     fig.tight_layout()
     fig.savefig(path, dpi=110, bbox_inches="tight")
     plt.close(fig)
@@ -424,7 +434,8 @@ def plot_results(results: dict, out: Path, s: dict, configs=CONFIGS) -> None:
     long = [c for c in configs if c.scale != 1]
     if long:
         peers = [c for c in base if c.env in {x.env for x in long} and c.curriculum and c.algo != "ppo"]
-        _curve_panels(results, configs, s, [("same CPU time", long + peers)], out / "reward_curves_long.png")
+        panel = [("PPO with 5x the steps vs DDPG, against CPU time", long + peers)]
+        _curve_panels(results, configs, s, panel, out / "reward_curves_long.png", cpu_axis=True)
     for kind in ("random", "star"):
         runs = {}
         for label, rs in _groups(results, configs):
@@ -485,6 +496,10 @@ def write_readme(
         f"star-path episodes of at most {EVAL_MAX_STEPS} steps (deterministic policies, the same seeds "
         f"for every method), and {s['n_epoch_eval']} deterministic episodes at every epoch's end. "
         f"Env settings: `{ENV_KWARGS}`.",
+        "",
+        f"All {len(results)} jobs together: {sum(r.get('wall_seconds', 0) for r in results.values()) / 60:.0f} "
+        f"wall minutes, {sum(r.get('train_cpu_seconds', 0) for r in results.values()) / 60:.0f} CPU minutes of "
+        "training.",
         "",
         "Per-job cost (one thread; CPU seconds exclude the per-epoch evaluation):",
         "",
@@ -562,11 +577,11 @@ def reproduce(seeds=None, steps=None, jobs=1, quick=None, out=None, configs=CONF
         s["seeds"] = check_int("seeds", seeds, low=1)
     if steps is not None:
         s["epochs"] = check_int("steps", steps, low=s["steps_per_epoch"]) // s["steps_per_epoch"]
-    out = Path("results/path_following" if out is None else out)
+    out_arg, out = out, Path("results/path_following" if out is None else out)
     results = run_jobs(make_jobs(s["seeds"], s, configs), out, n_jobs=jobs or 1, desc="path-following jobs")
     tables = write_tables(metrics_rows(results, configs), out)
     plot_results(results, out, s, configs)
-    command = cli_command(seeds, steps, jobs, quick, out)
+    command = cli_command(seeds, steps, jobs, quick, out_arg)
     write_readme(results, out, s, command, time.perf_counter() - t0, tables, configs)
     print(tables)
     return results
