@@ -123,11 +123,11 @@ def settings() -> dict:
     take about 75 CPU-minutes. At 4e4 steps a DDPG run takes about 2.1 CPU-minutes and a PPO run
     25 s; the whole reproduction took 30 CPU-minutes of training (51 wall minutes on the shared
     machine). DDPG's curve has levelled off by then; PPO's has not, hence the longer PPO run.
-    Quick mode: epochs of 100 steps (2500 steps per run), one seed, a few evaluation episodes.
+    Quick mode: epochs of 100 steps (2000 steps per run), one seed, a few evaluation episodes.
     """
     return dict(
         steps_per_epoch=budget(1000, 100),
-        epochs=budget(40, 25),
+        epochs=budget(40, 20),
         warmup_epochs=WARMUP_EPOCHS,
         seeds=budget(3, 1),
         n_eval_random=budget(20, 3),
