@@ -9,7 +9,6 @@ themselves live in :mod:`pathrl.rl.objectives`; this module only evaluates and d
 from __future__ import annotations
 
 import math
-import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -231,9 +230,7 @@ def reward_curves_figure(panels: dict, warmup_epochs: int | None = None, lookahe
     fig = Figure(figsize=(5.5 * ncols, 4.0 * nrows), layout="constrained")
     axes = fig.subplots(nrows, ncols, sharey=True, squeeze=False).ravel()
     for ax, (name, curves) in zip(axes, panels.items()):
-        with warnings.catch_warnings():  # epochs in which no episode ended are NaN: gaps, not errors
-            warnings.filterwarnings("ignore", "Mean of empty slice", RuntimeWarning)
-            plot_reward_curves(curves, warmup_epochs, lookahead, ax=ax, title=name)
+        plot_reward_curves(curves, warmup_epochs, lookahead, ax=ax, title=name)  # NaN epochs: gaps
         for line in ax.get_lines():  # dots too, so that an epoch between two gaps still shows
             if not line.get_label().startswith("_"):
                 line.set(marker="o", ms=2.5)
