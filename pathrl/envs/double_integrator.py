@@ -34,6 +34,9 @@ Of the next state, ``r = max(1 - tanh|X - G1|, 2 (1 - tanh|X - G2|))`` with ``G1
 
 ### Episode end
 Never terminated; truncated after ``max_episode_steps`` (100) steps.
+Note: ``gymnasium.make(id, max_episode_steps=N)`` does not reach the env; gymnasium keeps that
+argument for an outer TimeLimit wrapper, and the env still truncates at its own limit. Construct
+the class with ``max_episode_steps=N``, or set ``env.unwrapped.max_episode_steps = N``.
 
 ### Arguments
 ``dt=0.1, u_max=1.0, x_max=10.0, v_max=2.5, exploring_starts=False, max_episode_steps=100,

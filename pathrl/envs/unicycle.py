@@ -31,8 +31,11 @@ A pose uniform in the field (0.5 inside its edges) with a uniform heading; the p
 from the path sampler at every reset (``options={"path": ..., "pose": ...}`` fixes either).
 
 ### Episode end
-Terminated at the end of the path or when the robot leaves the field; truncated after
-``max_episode_steps`` steps.
+Terminated at the end of the path or when the robot leaves the field (with no penalty beyond
+losing the rest of the episode); truncated after ``max_episode_steps`` steps.
+Note: ``gymnasium.make(id, max_episode_steps=N)`` does not reach the env; gymnasium keeps that
+argument for an outer TimeLimit wrapper, and the env still truncates at its own limit. Construct
+the class with ``max_episode_steps=N``, or set ``env.unwrapped.max_episode_steps = N``.
 
 ### Arguments
 ``path="random"`` (``"line"``, ``"random"``, ``"star"``, a Path or a callable ``rng -> Path``;
