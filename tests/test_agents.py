@@ -111,3 +111,12 @@ def test_one_thread_and_seeded_determinism():
     assert torch.get_num_threads() == 1
     np.testing.assert_array_equal(acts[0], acts[1])
     assert not np.allclose(acts[0], acts[2])
+
+
+def test_timeout_as_terminal_reports_sb2_dones():
+    from pathrl.rl.agents import TimeoutAsTerminal
+
+    env = TimeoutAsTerminal(DoubleIntegratorEnv(max_episode_steps=3))
+    env.reset()
+    flags = [env.step(np.zeros(1))[2:4] for _ in range(3)]
+    assert flags == [(False, False), (False, False), (True, True)]

@@ -210,3 +210,13 @@ def test_killed_runner_loses_no_finished_job_and_leaves_no_half_file(tmp_path):
     assert not list(out.glob(".*.tmp"))
     sessions = json.loads((out / "sessions.json").read_text())
     assert sessions[-1]["jobs_run"] == 6 - len(finished)
+
+
+def test_run_online_ablations():
+    from pathrl.experiments.exploration import run_online
+
+    r = run_online("ddpg", False, 0, 200, noise_sigma=0.2, timeout_as_terminal=True)
+    assert r["noise_sigma"] == 0.2 and r["timeout_as_terminal"] is True
+    assert r["n_states"] == 200 and len(r["episode_returns"]) == 2
+    with pytest.raises(ValueError, match="noise_sigma"):
+        run_online("sac", False, 0, 200, noise_sigma=0.2)

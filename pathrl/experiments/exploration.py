@@ -115,24 +115,35 @@ def run_online(
     n_eval: int = N_EVAL,
     eval_spacing: int = EVAL_SPACING,
     progress: bool = False,
+    noise_sigma: float | None = None,
+    timeout_as_terminal: bool = False,
 ) -> dict:
     """One run of PPO, DDPG or SAC for ``steps`` env steps (one job of the reproduction).
 
     Returns the coverage of the visited states (and their occupancy grid), the Figure 3 score
     from evaluation episodes after the scheduled training episodes, the training episode returns
-    and the time per env step.
+    and the time per env step. Two ablations of the settings: ``noise_sigma`` gives DDPG Gaussian
+    action noise (the SB2 preset has none), and ``timeout_as_terminal`` trains on SB2's view of
+    a time-limit end as a terminal state (:class:`~pathrl.rl.agents.TimeoutAsTerminal`).
     """
     import gymnasium as gym
 
     from pathrl.analysis.evaluation import evaluate_episode, evaluation_schedule
-    from pathrl.rl.agents import make_agent
+    from pathrl.rl.agents import TimeoutAsTerminal, gaussian_noise, make_agent
     from pathrl.rl.callbacks import EpisodeEvaluator, StateRecorder
 
     if algo not in ONLINE:
         raise ValueError(f"algo must be one of {ONLINE}, got {algo!r}")
     steps = check_int("steps", steps, low=EPISODE_STEPS)
     env = gym.make("pathrl/DoubleIntegrator-v0", exploring_starts=bool(exploring_starts)).unwrapped
-    model = make_agent(algo, env, preset=preset, seed=seed)
+    if timeout_as_terminal:
+        env = TimeoutAsTerminal(env)
+    overrides = {}
+    if noise_sigma is not None:
+        if algo != "ddpg":
+            raise ValueError(f"noise_sigma is for DDPG, got algo={algo!r}")
+        overrides["action_noise"] = gaussian_noise(noise_sigma, 1)
+    model = make_agent(algo, env, preset=preset, seed=seed, **overrides)
     eval_env = _eval_env()
     recorder = StateRecorder()
     schedule = evaluation_schedule(steps // EPISODE_STEPS, n_eval, eval_spacing)
@@ -146,6 +157,8 @@ def run_online(
         "seed": seed,
         "steps": steps,
         "preset": preset,
+        "noise_sigma": noise_sigma,
+        "timeout_as_terminal": bool(timeout_as_terminal),
         # PPO collects whole 128-step rollouts, so it may run a few steps past ``steps``
         **_coverage_fields(recorder.states[:steps], steps),
         **_score_fields(evaluator.results),
