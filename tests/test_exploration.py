@@ -125,6 +125,7 @@ def test_jobs_one_per_method_and_seed():
     assert {j.name for j in jobs if j.name.endswith("s00")} == {
         "ppo-s00", "ppo-es-s00", "ddpg-s00", "ddpg-es-s00", "sac-s00", "sac-es-s00", "pps-s00"}
     assert make_jobs([0], 500, methods=[("pps_ft", False)])[0].kwargs["finetune_steps"] == 500
+    assert make_jobs([0], 500, methods=[("pps_sb3", False)])[0].kwargs["preset"] == "sb3"
     with pytest.raises(ValueError, match="method"):
         make_jobs([0], 500, methods=[("pps", True)])
     assert method_label("sac", True) == "SAC + ES"
@@ -220,3 +221,16 @@ def test_run_online_ablations():
     assert r["n_states"] == 200 and len(r["episode_returns"]) == 2
     with pytest.raises(ValueError, match="noise_sigma"):
         run_online("sac", False, 0, 200, noise_sigma=0.2)
+
+
+def test_run_pps_and_its_extensions_small():
+    from pathrl.experiments.exploration import run_pps
+
+    r = run_pps(0, 300)
+    assert r["algo"] == "pps" and r["n_states"] == 300 and r["gradient_steps"] == 200
+    assert [e["gradient_step"] for e in r["evaluations"]] == [100, 200]  # 100 gradient steps apart
+    ft = run_pps(0, 300, finetune_steps=200, method="pps_ft")
+    assert ft["algo"] == "pps_ft" and "offline_score" in ft and len(ft["episode_returns"]) == 2
+    assert ft["offline_score"] == pytest.approx(r["score"])  # same seed, same offline phase
+    with pytest.raises(ValueError, match="method"):
+        run_pps(0, 300, method="sac")

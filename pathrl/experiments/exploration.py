@@ -10,7 +10,10 @@ Reinforcement Learning?"): Table 2 (coverage) and Figure 3 (returns), from one r
   over every state visited in training (:class:`~pathrl.rl.callbacks.StateRecorder`).
 - PPS: an LQR-RRT of ``steps`` env steps, all of whose transitions train SAC offline for as many
   gradient steps as online SAC makes (:func:`run_pps`). Coverage is over the tree's states.
-- Optionally "PPS + fine-tuning" (method ``"pps_ft"``, not in the paper): PPS, then online SAC.
+- Extensions, not in the paper (:data:`EXTENSIONS`): "PPS + fine-tuning" (``"pps_ft"``: PPS, then
+  ``steps`` more of online SAC) and "PPS, SB3 nets" (``"pps_sb3"``: PPS with SAC at SB3's default
+  settings, [256, 256] networks and batch 256, for the same number of gradient steps). Add them to
+  a finished reproduction with ``reproduce(methods=METHODS + EXTENSIONS)`` into the same folder.
 
 Each run's score (Figure 3) is the mean return of 10 deterministic evaluation episodes from
 (0, 0), 10 learning episodes apart at the end of training (:mod:`pathrl.analysis.evaluation`);
@@ -49,7 +52,7 @@ PAPER_COVERAGE = {
     ("sac", True): 61.0,
 }
 
-#: The paper's methods, in the order of Table 2's columns; ``"pps_ft"`` may be added.
+#: The paper's methods, in the order of Table 2's columns.
 METHODS = [
     ("ddpg", False),
     ("ppo", False),
@@ -60,7 +63,10 @@ METHODS = [
     ("sac", True),
 ]
 ONLINE = ("ppo", "ddpg", "sac")
-PPS_METHODS = ("pps", "pps_ft")
+#: Our extensions of PPS (module docstring).
+EXTENSIONS = [("pps_ft", False), ("pps_sb3", False)]
+PPS_METHODS = ("pps", "pps_ft", "pps_sb3")
+_ALL = METHODS + EXTENSIONS
 
 #: Evaluation protocol of Figure 3.
 N_EVAL, EVAL_SPACING, EPISODE_STEPS = 10, 10, 100
@@ -71,7 +77,8 @@ _VOLATILE = ("progress",)
 
 def method_label(algo: str, exploring_starts: bool = False) -> str:
     """A method's name in tables and plots: "SAC", "SAC + ES", "PPS", "PPS + fine-tuning"."""
-    names = {"ppo": "PPO", "ddpg": "DDPG", "sac": "SAC", "pps": "PPS", "pps_ft": "PPS + fine-tuning"}
+    names = {"ppo": "PPO", "ddpg": "DDPG", "sac": "SAC", "pps": "PPS", "pps_ft": "PPS + fine-tuning",
+             "pps_sb3": "PPS, SB3 nets"}
     if algo not in names:
         raise ValueError(f"algo must be one of {sorted(names)}, got {algo!r}")
     return names[algo] + (" + ES" if exploring_starts else "")
@@ -179,12 +186,14 @@ def run_pps(
     n_eval: int = N_EVAL,
     eval_spacing: int = EVAL_SPACING,
     progress: bool = False,
+    method: str = "pps",
 ) -> dict:
     """One PPS run: an LQR-RRT of ``steps`` transitions, SAC trained on all of them offline for as
     many gradient steps as online SAC makes in ``steps``, evaluated at checkpoints.
 
     With ``finetune_steps > 0`` ("PPS + fine-tuning") the agent then trains online for that many
     steps and is evaluated as the online methods are, after its last training episodes.
+    ``method`` names the result's method in the tables (``"pps"``, ``"pps_ft"``, ``"pps_sb3"``).
     """
     from pathrl.analysis.evaluation import evaluate_episode, evaluation_schedule
     from pathrl.planning.rrt import grow_lqr_rrt
@@ -200,6 +209,8 @@ def run_pps(
 
     steps = check_int("steps", steps, low=EPISODE_STEPS)
     finetune_steps = check_int("finetune_steps", finetune_steps, low=0)
+    if method not in PPS_METHODS:
+        raise ValueError(f"method must be one of {PPS_METHODS}, got {method!r}")
     started_at, t0 = time.time(), time.perf_counter()
     dataset = grow_lqr_rrt(steps, seed=seed, horizon=horizon, progress=progress)
     rrt_seconds = time.perf_counter() - t0
@@ -238,7 +249,7 @@ def run_pps(
     else:
         offline_fields = {}
     return {
-        "algo": "pps_ft" if finetune_steps else "pps",
+        "algo": method,
         "exploring_starts": False,
         "seed": seed,
         "steps": steps,
@@ -263,8 +274,8 @@ def make_jobs(seeds, steps: int, methods=None, preset: str = "sb2") -> list[Job]
     methods = list(METHODS if methods is None else methods)
     for algo, es in methods:
         if algo not in ONLINE + PPS_METHODS or (algo in PPS_METHODS and es):
-            raise ValueError(f"unknown method {(algo, es)!r}; choose from {METHODS + [('pps_ft', False)]}")
-    order = {"sac": 0, "pps_ft": 1, "pps": 2, "ddpg": 3, "ppo": 4}
+            raise ValueError(f"unknown method {(algo, es)!r}; choose from {_ALL}")
+    order = {"sac": 0, "pps_ft": 1, "pps_sb3": 1, "pps": 2, "ddpg": 3, "ppo": 4}
     methods.sort(key=lambda m: (order[m[0]], m[1]))
     jobs = []
     for seed in seeds:
@@ -274,7 +285,11 @@ def make_jobs(seeds, steps: int, methods=None, preset: str = "sb2") -> list[Job]
                 fn = "pathrl.experiments.exploration:run_online"
             else:
                 kw = dict(
-                    seed=seed, steps=steps, preset=preset, finetune_steps=steps if algo == "pps_ft" else 0
+                    seed=seed,
+                    steps=steps,
+                    preset="sb3" if algo == "pps_sb3" else preset,
+                    finetune_steps=steps if algo == "pps_ft" else 0,
+                    method=algo,
                 )
                 fn = "pathrl.experiments.exploration:run_pps"
             jobs.append(Job(job_name(algo, es, seed), fn, kw))
@@ -377,7 +392,7 @@ def summarize(results: dict) -> list[dict]:
     for r in results.values():
         if r is not None:
             by_method.setdefault((r["algo"], bool(r["exploring_starts"])), []).append(r)
-    order = {m: i for i, m in enumerate(METHODS + [("pps_ft", False)])}
+    order = {m: i for i, m in enumerate(_ALL)}
     rows = []
     for key in sorted(by_method, key=lambda k: order.get(k, 99)):
         runs = sorted(by_method[key], key=lambda r: r["seed"])
@@ -435,7 +450,7 @@ def _write_csv(path: Path, rows: list[dict], fields: list[str]) -> None:
 
 def _coverage_markdown(rows: list[dict]) -> str:
     cell = {(r["algo"], r["exploring_starts"]): r for r in rows}
-    cols = [a for a in ("ddpg", "ppo", "sac", "pps", "pps_ft") if any(k[0] == a for k in cell)]
+    cols = [a for a in ("ddpg", "ppo", "sac", *PPS_METHODS) if any(k[0] == a for k in cell)]
     lines = [
         "Final coverage, percent of visited bins (Table 2 of the PPS paper): ours, mean ± sd over the runs "
         "[min-max], (paper).",
