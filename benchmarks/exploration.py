@@ -71,7 +71,9 @@ def main() -> None:
     print(f"  paper (sb2: [64, 64], batch 64):   {best['sb2'] * 1e3:6.2f} ms/step")
     print(f"  SB3 defaults ([256, 256], batch 256): {best['sb3'] * 1e3:6.2f} ms/step")
     ratio = best["sb3"] / best["sb2"]
-    print(f"  speed-up of the paper's settings: {ratio:.2f}x (target >= 2x: {'met' if ratio >= 2 else 'NOT met'})")
+    print(
+        f"  speed-up of the paper's settings: {ratio:.2f}x (target >= 2x: {'met' if ratio >= 2 else 'NOT met'})"
+    )
     print(reproduction_time(Path(args.results)))
 
 

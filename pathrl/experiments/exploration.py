@@ -77,8 +77,14 @@ _VOLATILE = ("progress",)
 
 def method_label(algo: str, exploring_starts: bool = False) -> str:
     """A method's name in tables and plots: "SAC", "SAC + ES", "PPS", "PPS + fine-tuning"."""
-    names = {"ppo": "PPO", "ddpg": "DDPG", "sac": "SAC", "pps": "PPS", "pps_ft": "PPS + fine-tuning",
-             "pps_sb3": "PPS, SB3 nets"}
+    names = {
+        "ppo": "PPO",
+        "ddpg": "DDPG",
+        "sac": "SAC",
+        "pps": "PPS",
+        "pps_ft": "PPS + fine-tuning",
+        "pps_sb3": "PPS, SB3 nets",
+    }
     if algo not in names:
         raise ValueError(f"algo must be one of {sorted(names)}, got {algo!r}")
     return names[algo] + (" + ES" if exploring_starts else "")
@@ -244,7 +250,9 @@ def run_pps(
         finetune(model, env, finetune_steps, callback=evaluator, progress=progress)
         train_seconds += time.perf_counter() - t2
         offline = _score_fields(evaluations) if evaluations else {}
-        offline_fields = {"offline_" + k: v for k, v in offline.items() if k in ("score", "n_g2", "reaches_g2")}
+        offline_fields = {
+            "offline_" + k: v for k, v in offline.items() if k in ("score", "n_g2", "reaches_g2")
+        }
         evaluations, episode_returns = evaluator.results, evaluator.episode_returns
     else:
         offline_fields = {}
@@ -606,12 +614,13 @@ def write_outputs(results: dict, out, steps: int, n_seeds: int) -> dict:
         "sessions": sessions,
     }
     (out / "summary.json").write_text(json.dumps(summary, indent=1))
-    (out / "README.md").write_text(_readme(summary, heatmaps))
+    (out / "README.md").write_text(_readme(summary, heatmaps, notes=(out / "NOTES.md").exists()))
     return summary
 
 
-def _readme(summary: dict, heatmaps: list[str]) -> str:
+def _readme(summary: dict, heatmaps: list[str], notes: bool = False) -> str:
     rows, sessions = summary["rows"], summary["sessions"]
+    notes = "\nWhere and why our numbers differ from the paper's: `NOTES.md`.\n" if notes else ""
     commands = sorted({s["command"] for s in sessions}) or ["pathrl reproduce exploration"]
     per_method = "\n".join(
         f"| {r['method']} | {r['runs']} | {r['seconds_per_step'] * 1e3:.2f} | {r['job_seconds'] / 60:.1f} |"
@@ -648,4 +657,4 @@ CSV: `coverage.csv`. Heatmaps: {", ".join(f"`{h}`" for h in heatmaps)}.
 {_returns_markdown(rows, summary["ceiling"])}
 Box plot: `returns_boxplot.png` (the dashed line is the optimal return, `pathrl.bellman.optimal_return`).
 CSV: `returns.csv`. Per-run results: `<method>-s<seed>.json` (+ `.npz`: occupancy grid, training returns).
-"""
+{notes}"""
