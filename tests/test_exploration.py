@@ -126,6 +126,11 @@ def test_jobs_one_per_method_and_seed():
         "ppo-s00", "ppo-es-s00", "ddpg-s00", "ddpg-es-s00", "sac-s00", "sac-es-s00", "pps-s00"}
     assert make_jobs([0], 500, methods=[("pps_ft", False)])[0].kwargs["finetune_steps"] == 500
     assert make_jobs([0], 500, methods=[("pps_sb3", False)])[0].kwargs["preset"] == "sb3"
+    # the arguments of results already on disk must not change, or resuming refuses them
+    assert make_jobs([0], 500, methods=[("pps", False)])[0].kwargs == dict(seed=0, steps=500, preset="sb2",
+                                                                            finetune_steps=0)
+    assert make_jobs([0], 500, methods=[("sac", True)])[0].kwargs == dict(algo="sac", exploring_starts=True, seed=0,
+                                                                           steps=500, preset="sb2")
     with pytest.raises(ValueError, match="method"):
         make_jobs([0], 500, methods=[("pps", True)])
     assert method_label("sac", True) == "SAC + ES"

@@ -297,8 +297,9 @@ def make_jobs(seeds, steps: int, methods=None, preset: str = "sb2") -> list[Job]
                     steps=steps,
                     preset="sb3" if algo == "pps_sb3" else preset,
                     finetune_steps=steps if algo == "pps_ft" else 0,
-                    method=algo,
                 )
+                if algo != "pps":  # plain PPS jobs keep the arguments of earlier versions (resume check)
+                    kw["method"] = algo
                 fn = "pathrl.experiments.exploration:run_pps"
             jobs.append(Job(job_name(algo, es, seed), fn, kw))
     return jobs
