@@ -39,7 +39,7 @@ from pathlib import Path
 import numpy as np
 
 from pathrl._checks import check_int
-from pathrl.config import QUICK_ENV_VAR, budget
+from pathrl.config import QUICK_ENV_VAR, budget, quick_mode
 from pathrl.experiments.runner import Job, run_jobs
 
 ENV_IDS = {"path": "pathrl/UnicyclePath-v0", "pid": "pathrl/UnicyclePID-v0"}
@@ -560,7 +560,8 @@ def reproduce(seeds=None, steps=None, jobs=1, quick=None, out=None, configs=CONF
     ``seeds``: runs per configuration (default 3, 1 in quick mode). ``steps``: env steps per run
     (rounded down to whole epochs; default 40 epochs). ``quick=True`` uses quick mode's budget
     (as ``PATHRL_QUICK=1``). ``jobs``: parallel processes. ``out``: default
-    ``results/path_following``.
+    ``results/path_following``, or ``results/path_following-quick`` in quick mode, so that a
+    smoke run never overwrites the committed tables.
     """
     t0 = time.perf_counter()
     previous = os.environ.get(QUICK_ENV_VAR)
@@ -577,7 +578,8 @@ def reproduce(seeds=None, steps=None, jobs=1, quick=None, out=None, configs=CONF
         s["seeds"] = check_int("seeds", seeds, low=1)
     if steps is not None:
         s["epochs"] = check_int("steps", steps, low=s["steps_per_epoch"]) // s["steps_per_epoch"]
-    out_arg, out = out, Path("results/path_following" if out is None else out)
+    default_out = "results/path_following-quick" if (quick or quick_mode()) else "results/path_following"
+    out_arg, out = out, Path(default_out if out is None else out)
     results = run_jobs(make_jobs(s["seeds"], s, configs), out, n_jobs=jobs or 1, desc="path-following jobs")
     tables = write_tables(metrics_rows(results, configs), out)
     plot_results(results, out, s, configs)
