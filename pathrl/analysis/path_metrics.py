@@ -222,6 +222,13 @@ def summarize(episodes: list[dict]) -> dict[str, float]:
 # ---------------------------------------------------------------- plots
 
 
+def _labelled_hline(ax, y: float, text: str, color: str, ls: str) -> None:
+    """A horizontal reference line at ``y`` with its label just below it at the left edge."""
+    ax.axhline(y, color=color, ls=ls, lw=1)
+    ax.annotate(text, (0.01, y), xycoords=("axes fraction", "data"), xytext=(2, -12),
+                textcoords="offset points", fontsize=8, color=color)
+
+
 def plot_reward_curves(
     curves: dict,
     warmup_epochs: int | None = None,
@@ -252,29 +259,11 @@ def plot_reward_curves(
         (line,) = ax.plot(x, mean, marker=".", ms=3, label=f"{label} ({c.shape[0]} seeds)")
         if c.shape[0] > 1:
             ax.fill_between(x, lo, hi, color=line.get_color(), alpha=0.15)
-    ax.axhline(PEAK_REWARD, color="k", ls="--", lw=1)
-    left = ("axes fraction", "data")  # x in axes fraction, y in data
-    ax.annotate(
-        r"peak $10+\pi$",
-        (0.01, PEAK_REWARD),
-        xycoords=left,
-        xytext=(2, -12),
-        textcoords="offset points",
-        fontsize=8,
-    )
+    _labelled_hline(ax, PEAK_REWARD, r"peak $10+\pi$", color="k", ls="--")
     if lookahead is not None:
         ceil = on_path_ceiling(lookahead)
         if abs(ceil - PEAK_REWARD) > 1e-9:
-            ax.axhline(ceil, color="gray", ls=":", lw=1)
-            ax.annotate(
-                f"on-path ceiling, lookahead {lookahead:g}",
-                (0.01, ceil),
-                xycoords=left,
-                xytext=(2, -12),
-                textcoords="offset points",
-                fontsize=8,
-                color="gray",
-            )
+            _labelled_hline(ax, ceil, f"on-path ceiling, lookahead {lookahead:g}", color="gray", ls=":")
     if warmup_epochs and x_per_epoch is None:
         ax.axvline(warmup_epochs + 0.5, color="gray", lw=1)
         ax.annotate(
