@@ -63,8 +63,11 @@ def check_action(action, shape: tuple[int, ...]) -> list[float]:
     NaN or infinite actions raise ValueError rather than propagating NaNs into the state. A list
     is returned because the envs step one state with ``math``, which is faster on floats.
     """
-    if type(action) is np.ndarray and action.dtype.kind == "f" and action.size == math.prod(shape):
-        values = action.ravel().tolist()  # the common case, without a float64 copy
+    if type(action) is np.ndarray and action.shape == shape and action.dtype.kind == "f":
+        values = action.tolist()  # the common case, without a float64 copy
+        total = sum(values)
+        if total - total == 0.0:  # all finite (a NaN or inf makes this NaN): the per-step fast path
+            return values
     else:
         try:
             a = np.asarray(action, dtype=np.float64)

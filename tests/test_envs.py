@@ -364,3 +364,27 @@ def test_path_is_parameterised_by_arc_length():
     s, d = p.project([2.0, -0.5])
     assert s == pytest.approx(2.0) and d == pytest.approx(0.5)
     assert p.signed_error([2.0, -0.5], 2.0) == pytest.approx(-0.5)  # right of the path
+
+
+def test_check_action_fast_path_keeps_huge_finite_actions_and_rejects_nan():
+    """The per-step check sums the action to spot NaN/inf; a finite sum overflow must not be
+    mistaken for a non-finite action, and a NaN in float32 must still be caught."""
+    from pathrl._checks import check_action
+
+    assert check_action(np.array([1e308, 1e308, 1e308]), (3,)) == [1e308, 1e308, 1e308]
+    with pytest.raises(ValueError, match="finite"):
+        check_action(np.array([0.0, np.nan, 0.0], dtype=np.float32), (3,))
+    with pytest.raises(ValueError, match="finite"):
+        check_action(np.array([np.inf, -np.inf], dtype=np.float32), (2,))
+    assert check_action(np.array([[0.5, -0.5]], dtype=np.float32), (2,)) == [0.5, -0.5]
+
+
+def test_pid_reference_follows_a_pose_set_between_steps():
+    """The PID env keeps the tracked point of its last tracker update; setting the pose
+    directly must not leave the reference on the old point."""
+    env = UnicyclePIDEnv(path=Path([[-4.0, 0.0], [4.0, 0.0]]))
+    env.reset(seed=0, options={"pose": (-4.0, 1.0, 0.0)})
+    e_before, _, _ = env.reference()
+    env.pose = (-4.0, 2.0, 0.0)
+    e_after, _, _ = env.reference()
+    assert e_before != pytest.approx(e_after)

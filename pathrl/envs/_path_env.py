@@ -19,9 +19,11 @@ from pathrl.envs.paths import Path, PathTracker, make_sampler
 from pathrl.envs.rewards import ALPHA, path_following_reward_scalar
 
 
-def _unicycle(x, y, th, u, omega, dt, m):
-    x = x + u * m.cos(th) * dt
-    y = y + u * m.sin(th) * dt
+def _unicycle(x, y, th, u, omega, dt, m, cs=None):
+    """Eqs. 1-3, one Euler step; ``cs`` is ``(cos th, sin th)`` if the caller has them already."""
+    c, s = (m.cos(th), m.sin(th)) if cs is None else cs
+    x = x + u * c * dt
+    y = y + u * s * dt
     th = (th + omega * dt + math.pi) % (2.0 * math.pi) - math.pi
     return x, y, th
 
@@ -45,10 +47,19 @@ def to_robot_frame(pose, points) -> np.ndarray:
     return np.stack([c * d[..., 0] + s * d[..., 1], -s * d[..., 0] + c * d[..., 1]], axis=-1)
 
 
+def to_ranges(actions, ranges) -> list[float]:
+    """Map each policy action in [-1, 1] (clipped) linearly onto its ``(low, high)`` range.
+
+    One call for a whole action vector: the envs do this every step."""
+    return [
+        low + 0.5 * ((-1.0 if a < -1.0 else (1.0 if a > 1.0 else a)) + 1.0) * (high - low)
+        for a, (low, high) in zip(actions, ranges)
+    ]
+
+
 def to_range(a: float, low: float, high: float) -> float:
     """Map a policy action in [-1, 1] (clipped) linearly onto [low, high]."""
-    a = -1.0 if a < -1.0 else (1.0 if a > 1.0 else a)
-    return low + 0.5 * (a + 1.0) * (high - low)
+    return to_ranges((a,), ((low, high),))[0]
 
 
 class PathFollowingEnv(gym.Env):
@@ -87,6 +98,7 @@ class PathFollowingEnv(gym.Env):
         obs_high = np.full(2 * self.n_targets + self.n_extra_obs, self._obs_bound, dtype=np.float32)
         self.observation_space = gym.spaces.Box(-obs_high, obs_high, dtype=np.float32)
         self._set_pose(0.0, 0.0, 0.0)
+        self._tracked = (None, None)  # (pose, its tracked point) at the last tracker update
         self.path: Path | None = None
         self.tracker: PathTracker | None = None
         self._t = 0
@@ -129,31 +141,41 @@ class PathFollowingEnv(gym.Env):
         """The point whose progress along the path is tracked: the robot's position."""
         return self._pose[0], self._pose[1]
 
+    def _update_tracker(self) -> None:
+        """Advance the tracker for the current pose; keep the tracked point for the next step."""
+        self._tracked = (self._pose, self.tracked_point())
+        self.tracker.update(self._tracked[1])
+
     # ------------------------------------------------------------ observation and reward
-    def _relative(self, points) -> list[tuple[float, float]]:
-        """Eq. 11 for float pairs: ``M(-theta) (p - p_robot)``."""
+    def _relative(self, points) -> list[float]:
+        """Eq. 11 for float pairs, ``M(-theta) (p - p_robot)``, flattened: ``[x0, y0, x1, y1, ...]``."""
         x, y, _ = self._pose
         c, s = self._cs
-        return [(c * (px - x) + s * (py - y), -s * (px - x) + c * (py - y)) for px, py in points]
+        flat = []
+        for px, py in points:
+            flat += (c * (px - x) + s * (py - y), -s * (px - x) + c * (py - y))
+        return flat
 
     def _observation(self, rel=None) -> np.ndarray:
+        """The targets in the robot's frame (flat, from :meth:`_relative`), then the subclass's extras."""
         if rel is None:
             rel = self._relative(self.tracker.target_points(self.n_targets))
         b = self._obs_bound
-        flat = [v for pair in rel for v in pair]
-        flat += self.extra_obs()
-        return np.array([-b if v < -b else (b if v > b else v) for v in flat], dtype=np.float32)
+        flat = rel + self.extra_obs()
+        obs = np.array(flat, dtype=np.float32)
+        if min(flat) < -b or max(flat) > b:  # rare: clip only then (b is exact in float32)
+            np.clip(obs, -b, b, out=obs)
+        return obs
 
     def target_in_robot_frame(self) -> np.ndarray:
         """The first target point in the robot's frame (Eq. 11)."""
-        return np.array(self._relative(self.tracker.target_points(1))[0])
+        return np.array(self._relative(self.tracker.target_points(1)))
 
     def reward(self, target_rel, omega: float) -> float:
-        """Eq. 9: heading and distance to the first target (in the robot's frame), and ``omega``."""
-        rx, ry = target_rel
-        return path_following_reward_scalar(
-            SCALAR.atan2(ry, rx), math.hypot(rx, ry), omega, self.alpha, rotation=self.rotation_penalty
-        )
+        """Eq. 9: heading and distance to the first target (in the robot's frame: ``target_rel``
+        starts with its x and y), and ``omega``."""
+        rx, ry = target_rel[0], target_rel[1]
+        return path_following_reward_scalar(math.atan2(ry, rx), math.hypot(rx, ry), omega, self.alpha, self.rotation_penalty)
 
     # ------------------------------------------------------------ gymnasium API
     def reset(self, *, seed=None, options=None):
@@ -169,7 +191,7 @@ class PathFollowingEnv(gym.Env):
             xy = self.np_random.uniform(lo, hi, size=2)
             self.pose = (xy[0], xy[1], self.np_random.uniform(-np.pi, np.pi))
         self.tracker = PathTracker(self.path, self.lookahead, self.goal_tolerance)
-        self.tracker.update(self.tracked_point())
+        self._update_tracker()
         self._t = 0
         self.trajectory = [self._pose]
         self.on_reset()
@@ -178,26 +200,29 @@ class PathFollowingEnv(gym.Env):
     def step(self, action):
         if self.tracker is None:
             raise RuntimeError("call reset() before step()")
-        u, omega, info = self.velocities(action)
-        self._set_pose(*_unicycle(*self._pose, u, omega, self.dt, SCALAR))
+        u, omega, extra = self.velocities(action)
+        self._set_pose(*_unicycle(*self._pose, u, omega, self.dt, SCALAR, self._cs))
         self._t += 1
         self.trajectory.append(self._pose)
-        self.tracker.update(self.tracked_point())
-        rel = self._relative(self.tracker.target_points(self.n_targets))
-        reward = self.reward(rel[0], omega)
+        tracker = self.tracker
+        self._tracked = (self._pose, self.tracked_point())  # as _update_tracker, inlined
+        tracker.update(self._tracked[1])
+        rel = self._relative(tracker.target_points(self.n_targets))
+        reward = self.reward(rel, omega)
         x, y, _ = self._pose
         lo, hi = self.field
         out = not (lo <= x <= hi and lo <= y <= hi)
-        terminated = self.tracker.finished or out
+        terminated = tracker.finished or out
         truncated = (not terminated) and self._t >= self.max_episode_steps
-        info.update(
-            u=u,
-            omega=omega,
-            completion=self.tracker.completion,
-            finished=self.tracker.finished,
-            left_field=out,
-            cross_track_error=self.tracker.error,
-        )
+        info = {
+            "u": u,
+            "omega": omega,
+            "completion": tracker.s / self.path.length if tracker.started else 0.0,
+            "finished": tracker.finished,
+            "left_field": out,
+            "cross_track_error": tracker.error,
+            **extra,
+        }
         return self._observation(rel), reward, terminated, truncated, info
 
     def render(self):

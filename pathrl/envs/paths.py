@@ -106,8 +106,10 @@ class Path:
 
     def point_at(self, s: float) -> tuple[float, float]:
         """The point at arc length ``s`` (clipped), as floats."""
+        # :meth:`_index` inlined: this runs for every target of every step
         s = 0.0 if s < 0.0 else (self.length if s > self.length else s)
-        i = self._index(s)
+        i = bisect_right(self._sl, s) - 1
+        i = 0 if i < 0 else (self._last if i > self._last else i)
         (px, py), (tx, ty), ds = self._pl[i], self._tl[i], s - self._sl[i]
         return px + ds * tx, py + ds * ty
 
@@ -118,17 +120,23 @@ class Path:
 
     def project(self, point, s_lo: float = 0.0, s_hi: float | None = None) -> tuple[float, float]:
         """The arc length in ``[s_lo, s_hi]`` of the path point nearest to ``point``, and its distance."""
-        px, py = float(point[0]), float(point[1])
+        return self._project(float(point[0]), float(point[1]), s_lo, s_hi)
+
+    def _project(self, px: float, py: float, s_lo: float, s_hi: float | None) -> tuple[float, float]:
+        """:meth:`project` of the point ``(px, py)`` given as floats (the tracker's per-step call)."""
         s_hi = self.length if s_hi is None or s_hi > self.length else float(s_hi)
         s_lo = 0.0 if s_lo < 0.0 else (s_hi if s_lo > s_hi else float(s_lo))
+        sl, pl, tl, hypot, last = self._sl, self._pl, self._tl, math.hypot, self._last
+        i0, i1 = bisect_right(sl, s_lo) - 1, bisect_right(sl, s_hi) - 1  # :meth:`_index`, inlined
+        i0, i1 = (0 if i0 < 0 else (last if i0 > last else i0)), (0 if i1 < 0 else (last if i1 > last else i1))
         best_s, best_d = s_lo, math.inf
-        for i in range(self._index(s_lo), self._index(s_hi) + 1):
-            s0 = self._sl[i]
-            a, b = max(s0, s_lo), min(self._sl[i + 1], s_hi)
-            (ox, oy), (tx, ty) = self._pl[i], self._tl[i]
+        for i in range(i0, i1 + 1):
+            s0, s1 = sl[i], sl[i + 1]
+            a, b = (s0 if s0 > s_lo else s_lo), (s1 if s1 < s_hi else s_hi)
+            (ox, oy), (tx, ty) = pl[i], tl[i]
             f = s0 + (px - ox) * tx + (py - oy) * ty  # arc length of the foot point
             f = a if f < a else (b if f > b else f)
-            d = math.hypot(ox + (f - s0) * tx - px, oy + (f - s0) * ty - py)
+            d = hypot(ox + (f - s0) * tx - px, oy + (f - s0) * ty - py)
             if d < best_d:
                 best_s, best_d = f, d
         return best_s, best_d
@@ -137,7 +145,8 @@ class Path:
         """``(e, normal, tangent)`` at arc length ``s``: the signed distance of ``point`` from the
         path point at ``s`` (positive to the left), the unit left normal and the unit tangent."""
         s = 0.0 if s < 0.0 else (self.length if s > self.length else s)
-        i = self._index(s)
+        i = bisect_right(self._sl, s) - 1  # :meth:`_index` inlined, as in :meth:`point_at`
+        i = 0 if i < 0 else (self._last if i > self._last else i)
         (px, py), (tx, ty), ds = self._pl[i], self._tl[i], s - self._sl[i]
         e = (float(point[0]) - px - ds * tx) * -ty + (float(point[1]) - py - ds * ty) * tx
         return e, (-ty, tx), (tx, ty)
@@ -177,7 +186,7 @@ class PathTracker:
         if not self.started:
             sx, sy = self._start
             self.started = math.hypot(px - sx, py - sy) <= self.lookahead
-        s_new, self.error = self.path.project((px, py), self.s, self.s + self.lookahead)
+        s_new, self.error = self.path._project(px, py, self.s, self.s + self.lookahead)
         self.foot = s_new
         if self.started:
             if self.error <= self.lookahead and s_new > self.s:
@@ -201,6 +210,8 @@ class PathTracker:
 
     def target_points(self, n: int = 1) -> list[tuple[float, float]]:
         """The ``n`` target points ahead, as float pairs."""
+        if n == 1:  # every step asks for this; the same point as target_arclengths(1)
+            return [self.path.point_at(self.s + self.lookahead if self.started else 0.0)]
         return [self.path.point_at(s) for s in self.target_arclengths(n)]
 
     @property

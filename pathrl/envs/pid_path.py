@@ -49,7 +49,7 @@ import gymnasium as gym
 import numpy as np
 
 from pathrl._checks import check_action, check_interval, check_positive
-from pathrl.envs._path_env import PathFollowingEnv, to_range
+from pathrl.envs._path_env import PathFollowingEnv, to_ranges
 from pathrl.envs.paths import Path
 
 
@@ -62,10 +62,12 @@ def pid_direction(e: float, e_integral: float, e_rate: float, gains, normal, tan
     return vx / n, vy / n
 
 
-def feedback_linearisation(v_point, theta: float, epsilon: float) -> tuple[float, float]:
-    """Eqs. 13-14: the unicycle's ``(u, omega)`` that move the point ``epsilon`` ahead at ``v_point``."""
+def feedback_linearisation(v_point, theta: float, epsilon: float, cs=None) -> tuple[float, float]:
+    """Eqs. 13-14: the unicycle's ``(u, omega)`` that move the point ``epsilon`` ahead at ``v_point``.
+
+    ``cs`` is ``(cos theta, sin theta)`` if the caller has them already (the env caches them)."""
     vx, vy = v_point
-    c, s = math.cos(theta), math.sin(theta)
+    c, s = (math.cos(theta), math.sin(theta)) if cs is None else cs
     return vx * c + vy * s, (-vx * s + vy * c) / epsilon
 
 
@@ -107,7 +109,9 @@ class UnicyclePIDEnv(PathFollowingEnv):
     def reference(self):
         """``(e, V_p, V_f)``: the signed error of the point, and the path's normal and tangent at
         the nearest path point the tracker found for it (on the approach line before the path)."""
-        h = self.tracked_point()
+        pose, h = self._tracked  # kept by the last tracker update, unless the pose was set since
+        if pose is not self._pose:
+            h = self.tracked_point()
         if self.tracker.started:
             path, s = self.path, self.tracker.foot
         else:
@@ -117,16 +121,12 @@ class UnicyclePIDEnv(PathFollowingEnv):
 
     def gains(self, action) -> np.ndarray:
         """``(K_p, K_i, K_d)`` for a policy action in [-1, 1]^3."""
-        return np.array(self._gains(check_action(action, (3,))))
-
-    def _gains(self, a) -> tuple[float, float, float]:
-        (p0, p1), (i0, i1), (d0, d1) = self.gain_ranges
-        return to_range(a[0], p0, p1), to_range(a[1], i0, i1), to_range(a[2], d0, d1)
+        return np.array(to_ranges(check_action(action, (3,)), self.gain_ranges))
 
     def on_reset(self) -> None:
-        start = np.array(self.tracked_point())
-        far = np.linalg.norm(start - self.path.start) > 1e-9
-        self._approach = Path([start, self.path.start]) if far else Path([start - 1e-3, start])
+        (hx, hy), (px, py) = self.tracked_point(), self.path.point_at(0.0)
+        far = math.hypot(hx - px, hy - py) > 1e-9
+        self._approach = Path([(hx, hy), (px, py)]) if far else Path([(hx - 1e-3, hy - 1e-3), (hx, hy)])
         self._e_prev, _, _ = self.reference()
         self._e_int = 0.0
 
@@ -134,7 +134,7 @@ class UnicyclePIDEnv(PathFollowingEnv):
         return [self._e_prev, self._e_int]
 
     def velocities(self, action):
-        k = self._gains(check_action(action, (3,)))
+        k = to_ranges(check_action(action, (3,)), self.gain_ranges)  # as self.gains(action)
         e, normal, tangent = self.reference()
         lim = self.integral_limit
         e_int = self._e_int + e * self.dt
@@ -142,5 +142,5 @@ class UnicyclePIDEnv(PathFollowingEnv):
         e_rate = (e - self._e_prev) / self.dt
         self._e_prev = e
         dx, dy = pid_direction(e, self._e_int, e_rate, k, normal, tangent)
-        u, omega = feedback_linearisation((self.speed * dx, self.speed * dy), self._pose[2], self.epsilon)
+        u, omega = feedback_linearisation((self.speed * dx, self.speed * dy), self._pose[2], self.epsilon, self._cs)
         return u, omega, {"gains": k, "cross_track_error_point": e}
