@@ -2,6 +2,11 @@
 and the figures of Table 2 of the PPS paper, as a markdown table.
 
 Run: OMP_NUM_THREADS=1 .venv/bin/python benchmarks/coverage.py [--steps 100000] [--seeds 11] [--jobs 1]
+     OMP_NUM_THREADS=1 .venv/bin/python benchmarks/coverage.py --sensitivity [--seeds 3]
+
+``--sensitivity`` prints instead how coverage moves with the two settings the paper does not
+give: the time step dt (random actions, with and without exploring starts) and the LQR-RRT's
+steering horizon (for results/exploration/NOTES.md).
 
 Target (issue 3): coverage >= 79.3% (the paper's PPS) for at least 10 of the 11 seeds. Coverage is
 the percent of non-empty bins of floor(sqrt(N / 5)) per dimension (141 x 141 for N = 1e5) over
@@ -34,13 +39,38 @@ def one_seed(steps: int, seed: int) -> tuple[float, float, float, float]:
     return rrt, rand, es, secs
 
 
+SENSITIVITY_DT = (0.05, 0.1, 0.2, 0.3, 0.5)
+SENSITIVITY_HORIZON = (5, 10, 20, 40)
+
+
+def sensitivity(steps: int, seeds: list[int]) -> None:
+    """Coverage against dt (random actions) and against the RRT's steering horizon."""
+    print(f"Coverage (%, mean over seeds {seeds[0]}-{seeds[-1]}) after {steps} env steps\n")
+    print("| dt | random actions from (0, 0) | random, exploring starts |")
+    print("| ---: | ---: | ---: |")
+    for dt in SENSITIVITY_DT:
+        plain = np.mean([coverage(random_action_states(steps, seed=s, dt=dt)) for s in seeds])
+        es = np.mean([coverage(random_action_states(steps, seed=s, dt=dt, exploring_starts=True)) for s in seeds])
+        print(f"| {dt} | {plain:.1f} | {es:.1f} |", flush=True)
+    print("\n| LQR-RRT steering horizon (steps of dt = 0.1) | LQR-RRT coverage | seconds per tree |")
+    print("| ---: | ---: | ---: |")
+    for h in SENSITIVITY_HORIZON:
+        t0 = time.perf_counter()
+        cov = np.mean([coverage(grow_lqr_rrt(steps, seed=s, horizon=h).next_states) for s in seeds])
+        print(f"| {h} | {cov:.1f} | {(time.perf_counter() - t0) / len(seeds):.1f} |", flush=True)
+
+
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--steps", type=int, default=100_000)
     ap.add_argument("--seeds", type=int, default=11)
     ap.add_argument("--jobs", type=int, default=1, help="parallel processes (the machine is shared)")
+    ap.add_argument("--sensitivity", action="store_true", help="coverage against dt and the steering horizon")
     args = ap.parse_args(argv)
     seeds = list(range(args.seeds))
+    if args.sensitivity:
+        sensitivity(args.steps, seeds)
+        return
     if args.jobs > 1:
         from joblib import Parallel, delayed
 

@@ -18,14 +18,17 @@ from pathrl.analysis.evaluation import (
     evaluation_schedule,
     goal_reached,
     return_boxplot,
+    settling_episode,
     summarize_run,
 )
 from pathrl.envs.double_integrator import DoubleIntegratorEnv
 from pathrl.envs.rewards import G1, G2
 from pathrl.experiments.exploration import (
+    PAPER_COVERAGE,
     _check_resumable,
     _grid_points,
     busy_seconds,
+    check_claims,
     make_jobs,
     method_label,
 )
@@ -181,6 +184,7 @@ def test_quick_cli_reproduction_under_five_minutes(tmp_path):
     summary = json.loads((out / "summary.json").read_text())
     assert summary["finished_jobs"] == summary["total_jobs"] == 14
     assert {r["method"] for r in summary["rows"]} >= {"PPS", "SAC", "SAC + ES"}
+    assert (out / "claims.md").exists() and len(summary["claims"]) >= 10
 
 
 KILLABLE = textwrap.dedent(
@@ -239,3 +243,39 @@ def test_run_pps_and_its_extensions_small():
     assert ft["offline_score"] == pytest.approx(r["score"])  # same seed, same offline phase
     with pytest.raises(ValueError, match="method"):
         run_pps(0, 300, method="sac")
+
+
+def test_settling_episode_finds_when_learning_returns_level_off():
+    r = np.r_[np.zeros(50), np.full(150, 10.0)]
+    # the 10-episode mean first reaches 80% of the final level (8) at episode 58
+    assert settling_episode(r) == 58
+    assert settling_episode(np.zeros(200)) is None  # no positive final level
+    assert settling_episode(np.ones(5)) is None  # shorter than the window
+    with pytest.raises(ValueError, match="one-dimensional"):
+        settling_episode(np.ones((10, 10)))
+
+
+def _row(algo, es, coverage, median, g2, runs=11):
+    return {"algo": algo, "exploring_starts": es, "runs": runs, "coverage_mean": coverage,
+            "coverage_min": coverage - 1, "coverage_max": coverage + 1, "return_median": median,
+            "runs_reaching_g2": g2}
+
+
+def test_claims_follow_the_numbers():
+    rows = [_row(a, es, PAPER_COVERAGE[(a, es)] + 1.0, 70.0, 0) for (a, es) in PAPER_COVERAGE]
+    by_claim = {c["claim"]: c["holds"] for c in check_claims(rows)}
+    assert all(v for k, v in by_claim.items() if "within" in k)  # every cell 1 point off
+    assert by_claim["PPS beats SAC (no exploring starts) on median return"] is False  # a tie is no win
+
+    rows = [r if r["algo"] != "pps" else _row("pps", False, 90.0, 95.0, 11) for r in rows]
+    rows[0]["coverage_mean"] += 10  # DDPG 11 points off the paper
+    by_claim = {c["claim"]: c["holds"] for c in check_claims(rows)}
+    assert by_claim["DDPG coverage within ±5 points of the paper's 15.5%"] is False
+    assert by_claim["PPS coverage within ±5 points of the paper's 79.3%"] is False  # 10.7 above
+    assert by_claim["PPS coverage >= the paper's 79.3%"] is True
+    assert by_claim["PPS beats SAC (no exploring starts) on median return"] is True
+    assert by_claim["PPS beats SAC (no exploring starts) on runs reaching G2"] is True
+    assert not any(k.startswith("PPS + fine-tuning") for k in by_claim)  # extensions only when run
+
+    no_sac = [r for r in rows if (r["algo"], r["exploring_starts"]) != ("sac", False)]
+    assert {c["holds"] for c in check_claims(no_sac) if "beats SAC" in c["claim"]} == {None}

@@ -92,6 +92,26 @@ def summarize_run(evaluations: Sequence[Mapping]) -> dict:
     }
 
 
+def settling_episode(episode_returns, window: int = 10, fraction: float = 0.8, final: int = 100) -> int | None:
+    """The training episode (numbered from 1) by which a run has settled: the first at which the
+    mean of the last ``window`` learning returns reaches ``fraction`` of the mean of the run's
+    last ``final`` episodes. An agent that settles early at a goal stops exploring, which is why
+    a run's coverage (Table 2 of the PPS paper) says as much about when it settled as about how it
+    explored. ``None`` if the run is shorter than ``window`` or its final level is not positive.
+    """
+    window = check_int("window", window, low=1)
+    final = check_int("final", final, low=1)
+    fraction = check_positive("fraction", fraction)
+    r = np.asarray(episode_returns, dtype=np.float64)
+    if r.ndim != 1:
+        raise ValueError(f"episode_returns must be one-dimensional, got shape {r.shape}")
+    level = r[-final:].mean() if len(r) else 0.0
+    if len(r) < window or not level > 0:
+        return None
+    moving = np.convolve(r, np.ones(window) / window, mode="valid")
+    return int(np.argmax(moving >= fraction * level)) + window
+
+
 def return_boxplot(
     returns: Mapping[str, Sequence[float]],
     ceiling: float | None = None,

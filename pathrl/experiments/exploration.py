@@ -396,7 +396,10 @@ def _append_session(out: Path, session: dict) -> None:
 
 # ---------------------------------------------------------------------------------- the outputs
 def summarize(results: dict) -> list[dict]:
-    """One row per method: coverage and Figure 3 statistics over its finished runs."""
+    """One row per method: coverage and Figure 3 statistics over its finished runs, and the
+    median training episode by which its online runs settled (:func:`settling_episode`)."""
+    from pathrl.analysis.evaluation import settling_episode
+
     by_method: dict[tuple, list[dict]] = {}
     for r in results.values():
         if r is not None:
@@ -408,6 +411,8 @@ def summarize(results: dict) -> list[dict]:
         cov = np.array([r["coverage"] for r in runs])
         scores = np.array([r["score"] for r in runs])
         paper = PAPER_COVERAGE.get(key)
+        settled = [settling_episode(r["episode_returns"]) for r in runs if len(r.get("episode_returns", ()))]
+        settled = [e for e in settled if e is not None]
         rows.append(
             {
                 "method": method_label(*key),
@@ -428,6 +433,7 @@ def summarize(results: dict) -> list[dict]:
                 "episodes_at_g2": int(sum(r["n_g2"] for r in runs)),
                 "episodes_at_g1": int(sum(r["n_g1"] for r in runs)),
                 "episodes": int(sum(len(r["goals"]) for r in runs)),
+                "settling_episode_median": float(np.median(settled)) if settled else None,
                 "seconds_per_step": float(np.mean([r["seconds_per_step"] for r in runs])),
                 "job_seconds": float(sum(r.get("wall_seconds", 0.0) for r in runs)),
                 "scores": scores.tolist(),
@@ -487,16 +493,92 @@ def _returns_markdown(rows: list[dict], ceiling: float) -> str:
     lines = [
         f"Evaluation returns (Figure 3 of the PPS paper); optimal 100-step return from (0, 0): {ceiling:.1f}.",
         "A run reaches G2 when at least half of its evaluation episodes end within 0.5 of G2.",
+        "Settled by: the median training episode by which the runs' learning returns reached 80% of their",
+        "final level (`pathrl.analysis.evaluation.settling_episode`; online methods, 1000 episodes in all).",
         "",
-        "| method | runs | median | mean | min | max | runs reaching G2 | episodes at G2 | episodes at G1 |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "| method | runs | median | mean | min | max | runs reaching G2 | episodes at G2 | episodes at G1 | settled by |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
+        settled = r.get("settling_episode_median")
         lines.append(
             f"| {r['method']} | {r['runs']} | {r['return_median']:.1f} | {r['return_mean']:.1f} | {r['return_min']:.1f}"
             f" | {r['return_max']:.1f} | {r['runs_reaching_g2']}/{r['runs']} | {r['episodes_at_g2']}/{r['episodes']}"
-            f" | {r['episodes_at_g1']}/{r['episodes']} |"
+            f" | {r['episodes_at_g1']}/{r['episodes']} | {'-' if settled is None else f'{settled:.0f}'} |"
         )
+    return "\n".join(lines) + "\n"
+
+
+#: How close to each cell of Table 2 our coverage must be, in percentage points (issue 4).
+COVERAGE_TOLERANCE = 5.0
+
+
+def check_claims(rows: list[dict]) -> list[dict]:
+    """The paper's claims, checked against our finished runs: one dict per claim with ``claim``,
+    ``holds`` (True, False, or None when a method it needs has no runs) and ``evidence``.
+
+    - each Table 2 cell within :data:`COVERAGE_TOLERANCE` points of the paper's;
+    - PPS coverage at least the paper's 79.3%;
+    - PPS (and each extension) above SAC without exploring starts on median return, and
+      reaching G2 in more runs (Figure 3 and the paper's Section 3).
+    """
+    cell = {(r["algo"], r["exploring_starts"]): r for r in rows}
+    claims = []
+    for key, paper in PAPER_COVERAGE.items():
+        r = cell.get(key)
+        name = f"{method_label(*key)} coverage within ±{COVERAGE_TOLERANCE:g} points of the paper's {paper:.1f}%"
+        if r is None:
+            claims.append({"claim": name, "holds": None, "evidence": "no runs"})
+            continue
+        diff = r["coverage_mean"] - paper
+        claims.append(
+            {
+                "claim": name,
+                "holds": abs(diff) <= COVERAGE_TOLERANCE,
+                "evidence": f"{r['coverage_mean']:.1f}% (mean of {r['runs']} runs), {diff:+.1f} points",
+            }
+        )
+    pps = cell.get(("pps", False))
+    claims.append(
+        {
+            "claim": f"PPS coverage >= the paper's {PAPER_COVERAGE[('pps', False)]:.1f}%",
+            "holds": None if pps is None else pps["coverage_min"] >= PAPER_COVERAGE[("pps", False)],
+            "evidence": "no runs"
+            if pps is None
+            else f"every run: {pps['coverage_min']:.1f}-{pps['coverage_max']:.1f}% over {pps['runs']} runs",
+        }
+    )
+    sac = cell.get(("sac", False))
+    for algo in PPS_METHODS:
+        r = cell.get((algo, False))
+        if r is None and algo != "pps":
+            continue  # extensions are optional
+        label = method_label(algo)
+        for what, ours, theirs, fmt in (
+            ("median return", "return_median", "return_median", "{:.1f}"),
+            ("runs reaching G2", "runs_reaching_g2", "runs_reaching_g2", "{:d}"),
+        ):
+            name = f"{label} beats SAC (no exploring starts) on {what}"
+            if r is None or sac is None:
+                claims.append({"claim": name, "holds": None, "evidence": "no runs"})
+                continue
+            claims.append(
+                {
+                    "claim": name,
+                    "holds": r[ours] > sac[theirs],
+                    "evidence": f"{label} {fmt.format(r[ours])} of {r['runs']} runs against SAC "
+                    f"{fmt.format(sac[theirs])} of {sac['runs']}"
+                    if what.startswith("runs")
+                    else f"{label} {fmt.format(r[ours])} against SAC {fmt.format(sac[theirs])}",
+                }
+            )
+    return claims
+
+
+def _claims_markdown(claims: list[dict]) -> str:
+    mark = {True: "holds", False: "**does not hold**", None: "not measured"}
+    lines = ["| claim | ours | measured |", "|---|---|---|"]
+    lines += [f"| {c['claim']} | {mark[c['holds']]} | {c['evidence']} |" for c in claims]
     return "\n".join(lines) + "\n"
 
 
@@ -586,11 +668,14 @@ def write_outputs(results: dict, out, steps: int, n_seeds: int) -> dict:
         "episodes_at_g2",
         "episodes_at_g1",
         "episodes",
+        "settling_episode_median",
         "seconds_per_step",
     ]
     _write_csv(out / "coverage.csv", rows, cov_fields)
     _write_csv(out / "returns.csv", rows, ret_fields)
+    claims = check_claims(rows)
     (out / "coverage.md").write_text(_coverage_markdown(rows))
+    (out / "claims.md").write_text(_claims_markdown(claims))
     (out / "returns.md").write_text(_returns_markdown(rows, ceiling))
     fig = return_boxplot(
         {r["method"]: r["scores"] for r in rows}, ceiling=ceiling, path=out / "returns_boxplot.png"
@@ -607,6 +692,7 @@ def write_outputs(results: dict, out, steps: int, n_seeds: int) -> dict:
         "seeds": n_seeds,
         "ceiling": ceiling,
         "rows": rows,
+        "claims": claims,
         "finished_jobs": sum(r is not None for r in results.values()),
         "total_jobs": len(results),
         "job_seconds": float(sum(r.get("wall_seconds", 0.0) for r in results.values() if r is not None)),
@@ -658,4 +744,7 @@ CSV: `coverage.csv`. Heatmaps: {", ".join(f"`{h}`" for h in heatmaps)}.
 {_returns_markdown(rows, summary["ceiling"])}
 Box plot: `returns_boxplot.png` (the dashed line is the optimal return, `pathrl.bellman.optimal_return`).
 CSV: `returns.csv`. Per-run results: `<method>-s<seed>.json` (+ `.npz`: occupancy grid, training returns).
-{notes}"""
+
+## The paper's claims, checked (`claims.md`)
+
+{_claims_markdown(summary.get("claims", []))}{notes}"""
