@@ -155,6 +155,15 @@ print(pp.verdict(full))
 fig
 
 # %% [markdown]
+# "Settled by episode" is when a run's learning returns levelled off (the median over its runs, of 1000 training episodes): an agent
+# that has settled at a goal stops exploring. Now the paper's claims, checked on these runs (the same table is
+# `results/exploration/claims.md`). Where ours differ from the paper's, `results/exploration/NOTES.md` says where and why, with the
+# measurements.
+
+# %%
+pp.claims_table(full)
+
+# %% [markdown]
 # ## 6. A small version, run live
 #
 # The same pipeline, now, on a small budget: `reproduce` with one seed of each method (in quick mode a few hundred steps, so the agents

@@ -27,7 +27,7 @@ from pathrl._checks import check_int
 from pathrl.analysis.coverage import coverage, n_bins
 from pathrl.analysis.evaluation import return_boxplot
 from pathrl.analysis.plots import plot_occupancy, plot_tree
-from pathrl.experiments.exploration import METHODS, PAPER_COVERAGE, _grid_points, method_label
+from pathrl.experiments.exploration import METHODS, PAPER_COVERAGE, _grid_points, check_claims, method_label
 from pathrl.experiments.exploration_runs import Comparison
 from pathrl.planning.random_exploration import random_action_states
 from pathrl.planning.rrt import TransitionDataset, grow_lqr_rrt
@@ -201,19 +201,33 @@ def _outcome(result: dict) -> str:
 
 def returns_table(comp: Comparison, ceiling: float | None = None):
     """Figure 3's numbers per method (a pandas DataFrame): runs, median / mean / min / max of the
-    run scores, runs reaching G2 ("k/n"), and the median's share of the ``ceiling``."""
+    run scores, runs reaching G2 ("k/n"), the median training episode by which the online runs
+    settled (:func:`pathrl.analysis.evaluation.settling_episode`), and the median's share of the
+    ``ceiling``."""
     import pandas as pd
 
     rows = []
     for r in comp.rows:
         row = {"method": r["method"], "runs": r["runs"], "median": round(r["return_median"], 1),
                "mean": round(r["return_mean"], 1), "min": round(r["return_min"], 1),
-               "max": round(r["return_max"], 1), "runs reaching G2": f"{r['runs_reaching_g2']}/{r['runs']}"}
+               "max": round(r["return_max"], 1), "runs reaching G2": f"{r['runs_reaching_g2']}/{r['runs']}",
+               "settled by episode": "-" if r.get("settling_episode_median") is None
+               else f"{r['settling_episode_median']:.0f}"}
         if ceiling is not None:
             row["median / optimum"] = f"{100 * r['return_median'] / ceiling:.0f}%"
         rows.append(row)
-    columns = ["method", "runs", "median", "mean", "min", "max", "runs reaching G2"]
+    columns = ["method", "runs", "median", "mean", "min", "max", "runs reaching G2", "settled by episode"]
     return pd.DataFrame(rows, columns=columns + (["median / optimum"] if ceiling is not None else []))
+
+
+def claims_table(comp: Comparison):
+    """The paper's claims checked on ``comp``'s runs (:func:`pathrl.experiments.exploration.check_claims`):
+    a pandas DataFrame with the claim, whether it holds ("yes", "no", "not measured") and what was measured."""
+    import pandas as pd
+
+    word = {True: "yes", False: "no", None: "not measured"}
+    rows = [{"claim": c["claim"], "holds": word[c["holds"]], "measured": c["evidence"]} for c in check_claims(comp.rows)]
+    return pd.DataFrame(rows, columns=["claim", "holds", "measured"])
 
 
 # ----------------------------------------------------------------------------- figures
