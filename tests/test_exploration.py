@@ -279,3 +279,18 @@ def test_claims_follow_the_numbers():
 
     no_sac = [r for r in rows if (r["algo"], r["exploring_starts"]) != ("sac", False)]
     assert {c["holds"] for c in check_claims(no_sac) if "beats SAC" in c["claim"]} == {None}
+
+
+def test_each_result_records_the_code_that_made_it(tmp_path):
+    from pathrl.experiments.runner import run_jobs
+
+    job = Job("one", "pathrl.experiments.exploration:method_label", {"algo": "sac"})
+    (tmp_path / "out").mkdir()
+    with pytest.raises(TypeError, match="'one': .*method_label must return a dict, got str"):
+        run_jobs([job], tmp_path / "out", progress=False)
+    job = Job("one", "pathrl.analysis.evaluation:summarize_run", {"evaluations": [{"return": 1.0, "goal": "G1"}]})
+    result = run_jobs([job], tmp_path / "out", progress=False)["one"]
+    code = result["code"]
+    assert code["pathrl"] == __import__("pathrl").__version__
+    if code["commit"] is not None:  # a git checkout: the commit is a full sha
+        assert len(code["commit"]) == 40 and isinstance(code["dirty"], bool)

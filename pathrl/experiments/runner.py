@@ -8,7 +8,8 @@ skips every finished job.
 
 A job's function is named by ``"module:function"``, is called as ``fn(**kwargs)``, and returns a
 dict. Values that are NumPy arrays go to ``<name>.npz``, the rest to ``<name>.json``; the json is
-written last, so its presence marks the job finished.
+written last, so its presence marks the job finished. Each result also records the code that
+made it (:func:`code_version`: the git commit, and whether ``pathrl/`` had uncommitted changes).
 """
 
 from __future__ import annotations
@@ -92,6 +93,30 @@ def load_result(out_dir: Path, name: str) -> dict | None:
     return result
 
 
+def code_version() -> dict:
+    """Which code made a result: ``pathrl``'s version and, in a git checkout, the commit and
+    whether the working tree had uncommitted changes (``None`` outside git). Saved with every
+    result, since a rerun skips finished jobs whatever code made them."""
+    import subprocess
+
+    import pathrl
+
+    info = {"pathrl": pathrl.__version__, "commit": None, "dirty": None}
+    root = Path(pathrl.__file__).resolve().parents[1]
+    try:
+        commit = subprocess.run(["git", "rev-parse", "HEAD"], cwd=root, capture_output=True, text=True, timeout=10)
+        if commit.returncode == 0:
+            status = subprocess.run(
+                ["git", "status", "--porcelain", "--untracked-files=no", "--", "pathrl"],
+                cwd=root, capture_output=True, text=True, timeout=10,
+            )
+            info["commit"] = commit.stdout.strip()
+            info["dirty"] = bool(status.stdout.strip()) if status.returncode == 0 else None
+    except (OSError, subprocess.SubprocessError):
+        pass
+    return info
+
+
 def _run_one(job: Job, out_dir: str) -> str:
     """Worker: run one job on one thread and save its result atomically."""
     from pathrl.config import single_thread
@@ -100,9 +125,13 @@ def _run_one(job: Job, out_dir: str) -> str:
     module, fn_name = job.fn.split(":")
     fn = getattr(importlib.import_module(module), fn_name)
     t0 = time.perf_counter()
-    result = dict(fn(**job.kwargs))
+    result = fn(**job.kwargs)
+    if not isinstance(result, dict):
+        raise TypeError(f"job {job.name!r}: {job.fn} must return a dict, got {type(result).__name__}")
+    result = dict(result)
     result.setdefault("job", {"name": job.name, "fn": job.fn, "kwargs": job.kwargs})
     result.setdefault("wall_seconds", time.perf_counter() - t0)
+    result.setdefault("code", code_version())
     save_result(Path(out_dir), job.name, result)
     return job.name
 
