@@ -102,3 +102,21 @@ def test_finetune_keeps_rrt_data_and_adds_online_steps(dataset):
     assert m.num_timesteps == 300
     assert m.replay_buffer.size() == len(dataset) + 300
     np.testing.assert_allclose(m.replay_buffer.observations[0, 0], dataset.states[0], atol=1e-6)
+
+
+def test_pps_trace_reruns_the_reproductions_training(tmp_path):
+    """The trace probes the very training of the reproduction's PPS job: its last evaluation is
+    the job's last checkpoint episode, and probing changes nothing."""
+    from pathrl.experiments.exploration import run_pps
+    from pathrl.experiments.pps_trace import plot_trace, trace_pps
+
+    job = run_pps(seed=1, steps=400)
+    trace = trace_pps(seed=1, steps=400, every=100)
+    assert trace["gradient_steps"] == job["gradient_steps"] == 300
+    assert [r["step"] for r in trace["trace"]] == [100, 200, 300]
+    assert trace["trace"][-1]["return"] == pytest.approx(job["evaluations"][-1]["return"], abs=1e-9)
+    assert trace["trace"][-1]["final_state"] == pytest.approx(job["evaluations"][-1]["final_state"])
+    assert 100 < trace["v_star"] < 150  # value iteration at gamma 0.99 from (0, 0)
+    assert len(trace["trace"][0]["q1"]) == len(trace["actions"]) == 5
+    fig = plot_trace(trace, tmp_path / "t.png")
+    assert (tmp_path / "t.png").stat().st_size > 0 and len(fig.axes) == 3
