@@ -11,10 +11,14 @@ import sys
 
 def _reproduce(args) -> int:
     if args.experiment == "exploration":
-        from pathrl.experiments.exploration import reproduce
+        from pathrl.experiments.exploration import EXTENSIONS, METHODS, reproduce
 
-        reproduce(seeds=args.seeds, steps=args.steps, jobs=args.jobs, quick=args.quick, out=args.out)
+        methods = METHODS + EXTENSIONS if args.extensions else None
+        reproduce(seeds=args.seeds, steps=args.steps, jobs=args.jobs, quick=args.quick, out=args.out,
+                  methods=methods, report_only=args.report_only)
     else:
+        if args.extensions or args.report_only:
+            raise SystemExit("pathrl reproduce: --extensions and --report-only are for the exploration experiment")
         from pathrl.experiments.path_following import reproduce
 
         reproduce(seeds=args.seeds, steps=args.steps, jobs=args.jobs, quick=args.quick, out=args.out)
@@ -52,6 +56,10 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--jobs", type=int, default=1, help="parallel processes")
     r.add_argument("--quick", action="store_true", help="tiny budgets, for a smoke run")
     r.add_argument("--out", default=None, help="output folder (default results/<experiment>)")
+    r.add_argument("--extensions", action="store_true",
+                   help="exploration: also run our PPS extensions (PPS + fine-tuning, PPS with SB3 nets)")
+    r.add_argument("--report-only", action="store_true",
+                   help="exploration: run nothing, write the tables and plots of the runs finished so far")
     r.set_defaults(func=_reproduce)
 
     g = sub.add_parser("grade", help="grade a submission notebook, or every notebook in a folder")

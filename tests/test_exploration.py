@@ -294,3 +294,26 @@ def test_each_result_records_the_code_that_made_it(tmp_path):
     assert code["pathrl"] == __import__("pathrl").__version__
     if code["commit"] is not None:  # a git checkout: the commit is a full sha
         assert len(code["commit"]) == 40 and isinstance(code["dirty"], bool)
+
+
+def test_report_only_writes_the_finished_runs_and_runs_nothing(tmp_path):
+    from pathrl.experiments.exploration import reproduce
+
+    out = tmp_path / "rep"
+    with pytest.raises(ValueError, match="no finished run"):
+        reproduce(seeds=2, steps=200, out=out, report_only=True)
+    # one finished job, made by the runner; the report must not run the 13 others
+    reproduce(seeds=1, steps=200, out=out, methods=[("ppo", False)], progress=False)
+    summary = reproduce(seeds=2, steps=200, out=out, report_only=True)
+    assert summary["finished_jobs"] == 1 and summary["total_jobs"] == 14
+    assert sorted(p.name for p in out.glob("*-s*.json")) == ["ppo-s00.json"]
+    assert "Jobs finished: 1 of 14" in (out / "README.md").read_text()
+    assert "not measured" in (out / "claims.md").read_text()
+
+
+def test_cli_exploration_only_flags_refused_for_path_following():
+    from pathrl.cli import main as cli_main
+
+    for flag in ("--extensions", "--report-only"):
+        with pytest.raises(SystemExit, match="for the exploration experiment"):
+            cli_main(["reproduce", "path-following", flag])

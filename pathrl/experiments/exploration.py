@@ -329,12 +329,17 @@ def _clean_stale_temp_files(out: Path) -> None:
         tmp.unlink(missing_ok=True)
 
 
-def reproduce(seeds=None, steps=None, jobs=None, quick=False, out=None, methods=None, progress=True) -> dict:
+def reproduce(
+    seeds=None, steps=None, jobs=None, quick=False, out=None, methods=None, progress=True, report_only=False
+) -> dict:
     """Run (or resume) the reproduction and write its tables, plots and README into ``out``.
 
     Defaults: the paper's 11 seeds and 1e5 steps into ``results/exploration``; with ``quick``
     (or ``PATHRL_QUICK=1``) 2 seeds and 2000 steps into ``results/exploration-quick``. ``jobs``
-    processes run the jobs (joblib). Returns the summary written to ``summary.json``.
+    processes run the jobs (joblib). ``methods`` defaults to the paper's (:data:`METHODS`); add
+    :data:`EXTENSIONS` for ours. With ``report_only`` nothing runs: the outputs are written from
+    the runs finished so far (for a look at a reproduction still in progress). Returns the
+    summary written to ``summary.json``.
     """
     quick = bool(quick) or quick_mode()
     n_seeds = check_int("seeds", seeds, low=1) if seeds is not None else (2 if quick else budget(11, 2))
@@ -347,7 +352,13 @@ def reproduce(seeds=None, steps=None, jobs=None, quick=False, out=None, methods=
     out = Path(out if out is not None else ("results/exploration-quick" if quick else "results/exploration"))
     out.mkdir(parents=True, exist_ok=True)
     job_list = make_jobs(range(n_seeds), steps, methods)
+    job_methods = list(METHODS if methods is None else methods)
     _check_resumable(job_list, out)
+    if report_only:
+        results = {j.name: load_result(out, j.name) for j in job_list}
+        if not any(results.values()):
+            raise ValueError(f"{out} holds no finished run of this reproduction: nothing to report (run it first)")
+        return write_outputs(results, out, steps=steps, n_seeds=n_seeds)
     _clean_stale_temp_files(out)
     n_done = sum(load_result(out, j.name) is not None for j in job_list)
     started = time.time()
@@ -357,13 +368,13 @@ def reproduce(seeds=None, steps=None, jobs=None, quick=False, out=None, methods=
         "wall_seconds": time.time() - started,
         "jobs_run": len(job_list) - n_done,
         "n_jobs": n_jobs,
-        "command": _command(n_seeds, steps, n_jobs, quick, out),
+        "command": _command(n_seeds, steps, n_jobs, quick, out, extensions=any(m in EXTENSIONS for m in job_methods)),
     }
     _append_session(out, session)
     return write_outputs(results, out, steps=steps, n_seeds=n_seeds)
 
 
-def _command(n_seeds, steps, n_jobs, quick, out) -> str:
+def _command(n_seeds, steps, n_jobs, quick, out, extensions: bool = False) -> str:
     parts = [
         "pathrl",
         "reproduce",
@@ -377,6 +388,8 @@ def _command(n_seeds, steps, n_jobs, quick, out) -> str:
     ]
     if quick:
         parts.append("--quick")
+    if extensions:
+        parts.append("--extensions")
     parts += ["--out", str(out)]
     return shlex.join(parts)
 
@@ -727,8 +740,11 @@ Jobs finished: {summary["finished_jobs"]} of {summary["total_jobs"]}.
 
 Machine: {_machine()}.
 
-Time: {summary["session_wall_seconds"] / 60:.1f} min of wall time over {len(sessions)} session(s)
-(`sessions.json`); {summary["job_seconds"] / 3600:.2f} CPU-hours of jobs in total.
+Time: {summary["busy_wall_seconds"] / 3600:.2f} h of wall time during which jobs ran (the union of the
+jobs' start-to-finish intervals, so pauses between resumed sessions do not count);
+{summary["job_seconds"] / 3600:.2f} CPU-hours of jobs in total. Completed `reproduce` calls: {len(sessions)}
+(`sessions.json`, {summary["session_wall_seconds"] / 60:.1f} min); a call cut off by the end of a session
+records no entry, but its finished jobs count above.
 
 | method | runs | ms per env step | job minutes (sum) |
 |---|---|---|---|
