@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 
 from pathrl.analysis.evaluation import (
+    distance_short_of_goal,
     evaluate_episode,
     evaluation_schedule,
     goal_reached,
@@ -317,3 +318,10 @@ def test_cli_exploration_only_flags_refused_for_path_following():
     for flag in ("--extensions", "--report-only"):
         with pytest.raises(SystemExit, match="for the exploration experiment"):
             cli_main(["reproduce", "path-following", flag])
+
+
+def test_distance_short_of_goal_counts_only_episodes_at_a_goal():
+    evals = [{"final_state": [5.9, 0.0], "goal": "G2"}, {"final_state": [-2.5, 0.03], "goal": "G1"},
+             {"final_state": [0.0, 0.0], "goal": "none"}]
+    assert distance_short_of_goal(evals) == pytest.approx((0.1 + 0.03) / 2)
+    assert distance_short_of_goal(evals[2:]) is None

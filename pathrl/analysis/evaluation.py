@@ -92,6 +92,21 @@ def summarize_run(evaluations: Sequence[Mapping]) -> dict:
     }
 
 
+def distance_short_of_goal(evaluations: Sequence[Mapping]) -> float | None:
+    """How far short of the goal it ends at a run stops: the mean distance (in the (x, xdot) plane,
+    as the reward measures it) from the last state of each evaluation episode that ends at G1 or G2
+    to that goal; ``None`` if none does. The reward at distance d is w (1 - tanh d), so 0.15 short
+    of G2 earns 1.7 a step instead of 2."""
+    from pathrl.bellman import GOALS
+
+    gaps = [
+        float(np.linalg.norm(np.asarray(e["final_state"], dtype=np.float64) - GOALS[e["goal"]]))
+        for e in evaluations
+        if e.get("goal") in GOALS
+    ]
+    return float(np.mean(gaps)) if gaps else None
+
+
 def settling_episode(episode_returns, window: int = 10, fraction: float = 0.8, final: int = 100) -> int | None:
     """The training episode (numbered from 1) by which a run has settled: the first at which the
     mean of the last ``window`` learning returns reaches ``fraction`` of the mean of the run's

@@ -411,7 +411,7 @@ def _append_session(out: Path, session: dict) -> None:
 def summarize(results: dict) -> list[dict]:
     """One row per method: coverage and Figure 3 statistics over its finished runs, and the
     median training episode by which its online runs settled (:func:`settling_episode`)."""
-    from pathrl.analysis.evaluation import settling_episode
+    from pathrl.analysis.evaluation import distance_short_of_goal, settling_episode
 
     by_method: dict[tuple, list[dict]] = {}
     for r in results.values():
@@ -426,6 +426,7 @@ def summarize(results: dict) -> list[dict]:
         paper = PAPER_COVERAGE.get(key)
         settled = [settling_episode(r["episode_returns"]) for r in runs if len(r.get("episode_returns", ()))]
         settled = [e for e in settled if e is not None]
+        short = [d for d in (distance_short_of_goal(r.get("evaluations", ())) for r in runs) if d is not None]
         rows.append(
             {
                 "method": method_label(*key),
@@ -447,6 +448,7 @@ def summarize(results: dict) -> list[dict]:
                 "episodes_at_g1": int(sum(r["n_g1"] for r in runs)),
                 "episodes": int(sum(len(r["goals"]) for r in runs)),
                 "settling_episode_median": float(np.median(settled)) if settled else None,
+                "short_of_goal_median": float(np.median(short)) if short else None,
                 "seconds_per_step": float(np.mean([r["seconds_per_step"] for r in runs])),
                 "job_seconds": float(sum(r.get("wall_seconds", 0.0) for r in runs)),
                 "scores": scores.tolist(),
@@ -508,16 +510,23 @@ def _returns_markdown(rows: list[dict], ceiling: float) -> str:
         "A run reaches G2 when at least half of its evaluation episodes end within 0.5 of G2.",
         "Settled by: the median training episode by which the runs' learning returns reached 80% of their",
         "final level (`pathrl.analysis.evaluation.settling_episode`; online methods, 1000 episodes in all).",
+        "Short of goal: the median over runs of how far from its goal an evaluation episode ends, of those",
+        "ending at a goal (`pathrl.analysis.evaluation.distance_short_of_goal`).",
         "",
-        "| method | runs | median | mean | min | max | runs reaching G2 | episodes at G2 | episodes at G1 | settled by |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        "| method | runs | median | mean | min | max | runs reaching G2 | episodes at G2 | episodes at G1"
+        " | settled by | short of goal |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
+
+    def fmt(value, spec):
+        return "-" if value is None else format(value, spec)
+
     for r in rows:
-        settled = r.get("settling_episode_median")
         lines.append(
             f"| {r['method']} | {r['runs']} | {r['return_median']:.1f} | {r['return_mean']:.1f} | {r['return_min']:.1f}"
             f" | {r['return_max']:.1f} | {r['runs_reaching_g2']}/{r['runs']} | {r['episodes_at_g2']}/{r['episodes']}"
-            f" | {r['episodes_at_g1']}/{r['episodes']} | {'-' if settled is None else f'{settled:.0f}'} |"
+            f" | {r['episodes_at_g1']}/{r['episodes']} | {fmt(r.get('settling_episode_median'), '.0f')}"
+            f" | {fmt(r.get('short_of_goal_median'), '.3f')} |"
         )
     return "\n".join(lines) + "\n"
 
@@ -682,6 +691,7 @@ def write_outputs(results: dict, out, steps: int, n_seeds: int) -> dict:
         "episodes_at_g1",
         "episodes",
         "settling_episode_median",
+        "short_of_goal_median",
         "seconds_per_step",
     ]
     _write_csv(out / "coverage.csv", rows, cov_fields)
