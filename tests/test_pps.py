@@ -120,3 +120,12 @@ def test_pps_trace_reruns_the_reproductions_training(tmp_path):
     assert len(trace["trace"][0]["q1"]) == len(trace["actions"]) == 5
     fig = plot_trace(trace, tmp_path / "t.png")
     assert (tmp_path / "t.png").stat().st_size > 0 and len(fig.axes) == 3
+
+
+def test_committed_pps_trace_loads(tmp_path):
+    from pathrl.experiments.pps_trace import load_trace
+
+    assert load_trace(2) is not None and load_trace(2)["seed"] == 2  # committed in results/exploration/pps_trace
+    assert load_trace(7, folder=tmp_path) is None
+    (tmp_path / "pps-trace-s03.json").write_text("{not json")
+    assert load_trace(3, folder=tmp_path) is None

@@ -109,16 +109,12 @@ pp.rrt_panel(max_steps, seed=0)
 # `pathrl reproduce exploration` reruns the paper: 11 seeds of DDPG, PPO and SAC (Stable Baselines 2 settings, 100-step episodes,
 # $10^5$ env steps) without and with exploring starts (ES), and of PPS (an LQR-RRT of $10^5$ steps, then as many SAC gradient steps
 # on its data as online SAC makes). That takes hours, so the notebook loads its committed results from `results/exploration/`
-# instead of training. The reproduction is resumable and writes each run when it finishes; here is what is there now:
+# instead of training. The reproduction is resumable and writes each run when it finishes; here is what is there now, and our
+# coverage beside the paper's Table 2 (ours: mean ± standard deviation over the runs, [number of runs]):
 
 # %%
 full = exploration_runs.load_comparison()
 print(full.status())
-
-# %% [markdown]
-# Our coverage beside the paper's Table 2 (ours: mean ± standard deviation over the runs, [number of runs]):
-
-# %%
 pp.coverage_table(full)
 
 # %% [markdown]
@@ -145,25 +141,50 @@ print(f"optimal 100-step return from (0, 0): {ceiling:.2f}; sitting at G1 for al
 
 # %% [markdown]
 # The box plots of the run scores with the ceiling, and where each run ends: a run "reaches G2" when at least half of its evaluation
-# episodes end within 0.5 of $G_2$.
+# episodes end within 0.5 of $G_2$. In the table, "settled by episode" is when a run's learning returns levelled off (the median over
+# its runs, of 1000 training episodes; an agent that has settled at a goal stops exploring), and "short of goal" how far from its
+# goal an evaluation episode ends. Then the paper's claims, checked on these runs (the same table is `results/exploration/claims.md`);
+# where ours differ from the paper's, `results/exploration/NOTES.md` says where and why, with the measurements.
 
 # %%
+import pandas as pd
+
 fig = pp.returns_figure(full, ceiling)
 fig.savefig("figures/05_returns_committed.png", dpi=100)
 display(pp.returns_table(full, ceiling))
 print(pp.verdict(full))
+with pd.option_context("display.max_colwidth", None):  # the paper's claims, in full
+    display(pp.claims_table(full))
 fig
 
 # %% [markdown]
-# "Settled by episode" is when a run's learning returns levelled off (the median over its runs, of 1000 training episodes): an agent
-# that has settled at a goal stops exploring. Now the paper's claims, checked on these runs (the same table is
-# `results/exploration/claims.md`). Where ours differ from the paper's, `results/exploration/NOTES.md` says where and why, with the
-# measurements.
+# ### Inside one PPS run: an offline critic
+#
+# Why does PPS, which reaches $G_2$, earn less than SAC sitting at $G_1$? Part of the answer is above: its episodes end short
+# of $G_2$. The other part is what offline training does to SAC's critic. PPS learns from a fixed dataset and never acts, so
+# nothing corrects the critic's errors: SAC's soft $Q$ is fitted by bootstrapping, $Q(s, a) \leftarrow r + \gamma\,
+# \big(Q_\text{target}(s', a') - \alpha \log \pi(a' \mid s')\big)$, on transitions the current policy may never take.
+# `python -m pathrl.experiments.pps_trace --seed 2` reruns the reproduction's PPS job of seed 2 (the same tree, seed and gradient
+# steps) and probes, every 2500 gradient steps, the critic at $s_0 = (0, 0)$, the policy's action there and one evaluation
+# episode. Here is the committed trace, beside the optimal discounted value $V^*(s_0)$ by value iteration (notebook 01):
 
 # %%
-pp.claims_table(full)
+from pathrl.experiments import pps_trace
+
+trace = pps_trace.load_trace(2)
+if trace is None:
+    print("no committed trace: run `python -m pathrl.experiments.pps_trace --seed 2` (about 8 minutes)")
+else:
+    fig = pps_trace.plot_trace(trace)
+    fig.savefig("figures/05_pps_trace.png", dpi=100)
+    display(fig)
 
 # %% [markdown]
+# The critic climbs slowly and stays far below $V^*(s_0)$; the policy heads for $G_1$, then for $G_2$, and then a jump in the
+# critic turns it round: it drives into the left wall and ends near the start. Online SAC meets the same errors with fresh data
+# from its own policy. Our two extensions of PPS, bigger batches and online fine-tuning, are in
+# `pathrl reproduce exploration --extensions`, and `results/exploration/NOTES.md` has the details.
+#
 # ## 6. A small version, run live
 #
 # The same pipeline, now, on a small budget: `reproduce` with one seed of each method (in quick mode a few hundred steps, so the agents

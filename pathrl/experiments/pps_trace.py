@@ -112,6 +112,20 @@ def trace_pps(seed: int, steps: int = 100_000, every: int = 2500, horizon: int =
     }
 
 
+#: Where ``python -m pathrl.experiments.pps_trace`` writes by default, inside the repository.
+TRACE_DIR = Path(__file__).resolve().parents[2] / "results" / "exploration" / "pps_trace"
+
+
+def load_trace(seed: int, folder=None) -> dict | None:
+    """The committed trace of ``seed`` (:func:`trace_pps`'s result) from ``folder`` (default
+    :data:`TRACE_DIR`), or None if there is none."""
+    path = Path(TRACE_DIR if folder is None else folder) / f"pps-trace-s{check_int('seed', seed, low=0):02d}.json"
+    try:
+        return json.loads(path.read_text())
+    except (OSError, ValueError):
+        return None
+
+
 def plot_trace(result: dict, path=None):
     """Three panels over gradient steps: the critic's Q(s0, a) with V*(s0), the policy's mean at
     s0, and the evaluation return with the goal reached. Saves a PNG to ``path`` if given."""
@@ -155,7 +169,7 @@ def main(argv=None) -> None:
     ap.add_argument("--seed", type=int, default=2)
     ap.add_argument("--steps", type=int, default=budget(100_000, 1000))
     ap.add_argument("--every", type=int, default=budget(2500, 100))
-    ap.add_argument("--out", default="results/exploration/pps_trace")
+    ap.add_argument("--out", default=str(TRACE_DIR))
     args = ap.parse_args(argv)
     single_thread()
     result = trace_pps(args.seed, args.steps, args.every, progress=True)
