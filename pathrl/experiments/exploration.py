@@ -203,15 +203,8 @@ def run_pps(
     """
     from pathrl.analysis.evaluation import evaluate_episode, evaluation_schedule
     from pathrl.planning.rrt import grow_lqr_rrt
-    from pathrl.rl.agents import preset_kwargs
     from pathrl.rl.callbacks import EpisodeEvaluator
-    from pathrl.rl.pps import (
-        fill_replay_buffer,
-        finetune,
-        make_pps_agent,
-        online_gradient_steps,
-        train_offline,
-    )
+    from pathrl.rl.pps import fill_replay_buffer, finetune, make_pps_agent, pps_gradient_steps, train_offline
 
     steps = check_int("steps", steps, low=EPISODE_STEPS)
     finetune_steps = check_int("finetune_steps", finetune_steps, low=0)
@@ -222,10 +215,7 @@ def run_pps(
     rrt_seconds = time.perf_counter() - t0
     model = make_pps_agent(len(dataset), seed=seed, preset=preset, extra_buffer=finetune_steps)
     fill_replay_buffer(model, dataset)
-    sac = preset_kwargs("sac", preset)
-    n_grad = online_gradient_steps(
-        steps, sac.get("learning_starts", 100), sac.get("train_freq", 1), sac.get("gradient_steps", 1)
-    )
+    n_grad = pps_gradient_steps(steps, preset)
     eval_env = _eval_env()
     evaluations: list[dict] = []
     # the checkpoints sit where online SAC's evaluation episodes would: eval_spacing episodes

@@ -80,8 +80,7 @@ def trace_pps(seed: int, steps: int = 100_000, every: int = 2500, horizon: int =
     """
     from pathrl.envs.double_integrator import DoubleIntegratorEnv
     from pathrl.planning.rrt import grow_lqr_rrt
-    from pathrl.rl.agents import preset_kwargs
-    from pathrl.rl.pps import fill_replay_buffer, make_pps_agent, online_gradient_steps, train_offline
+    from pathrl.rl.pps import fill_replay_buffer, make_pps_agent, pps_gradient_steps, train_offline
 
     seed = check_int("seed", seed, low=0)
     steps = check_int("steps", steps, low=100)
@@ -90,10 +89,7 @@ def trace_pps(seed: int, steps: int = 100_000, every: int = 2500, horizon: int =
     dataset = grow_lqr_rrt(steps, seed=seed, horizon=horizon)
     model = make_pps_agent(len(dataset), seed=seed)
     fill_replay_buffer(model, dataset)
-    sac = preset_kwargs("sac", "sb2")
-    n_grad = online_gradient_steps(
-        steps, sac.get("learning_starts", 100), sac.get("train_freq", 1), sac.get("gradient_steps", 1)
-    )
+    n_grad = pps_gradient_steps(steps)
     marks = sorted(set(range(every, n_grad + 1, every)) | {n_grad})
     eval_env = DoubleIntegratorEnv()
     trace: list[dict] = []

@@ -49,6 +49,17 @@ def online_gradient_steps(
     return rollouts * gradient_steps
 
 
+def pps_gradient_steps(steps: int, preset: str = "sb2") -> int:
+    """The gradient steps PPS makes for an RRT of ``steps`` transitions: as many as an online SAC
+    run of ``steps`` env steps with the ``preset``'s settings (:func:`online_gradient_steps`)."""
+    from pathrl.rl.agents import preset_kwargs
+
+    sac = preset_kwargs("sac", preset)
+    return online_gradient_steps(
+        steps, sac.get("learning_starts", 100), sac.get("train_freq", 1), sac.get("gradient_steps", 1)
+    )
+
+
 def make_pps_agent(
     n_transitions: int, env=None, seed: int = 0, preset: str = "sb2", extra_buffer: int = 0, **overrides
 ):
