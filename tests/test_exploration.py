@@ -297,6 +297,39 @@ def test_each_result_records_the_code_that_made_it(tmp_path):
         assert len(code["commit"]) == 40 and isinstance(code["dirty"], bool)
 
 
+def test_code_provenance_counts_runs_per_commit_and_compares_pathrl_with_now():
+    from pathrl.experiments.runner import _git, code_provenance
+
+    head = _git("rev-parse", "HEAD")
+    if head is None:
+        pytest.skip("not a git checkout")
+    clean = _git("status", "--porcelain", "--untracked-files=no", "--", "pathrl") == ""
+    here = _git("rev-parse", "HEAD:pathrl")
+    # an older commit whose pathrl/ differs from HEAD's, if the history holds one
+    older = next(
+        (c for c in (_git("rev-list", "--max-count=200", "HEAD") or "").split()[1:]
+         if _git("rev-parse", f"{c}:pathrl") not in (None, here)),
+        None,
+    )
+    results = {
+        "a": {"code": {"commit": head, "dirty": False}},
+        "b": {"code": {"commit": head, "dirty": False}},
+        "c": {"code": {"commit": head, "dirty": True}},
+        "d": {"algo": "sac"},  # made before results recorded their code
+        "e": None,  # not finished: not counted
+    }
+    if older:
+        results["f"] = {"code": {"commit": older, "dirty": False}}
+    rows = code_provenance(results)
+    by_key = {(r["commit"], r["dirty"]): r for r in rows}
+    assert rows[0] == {"commit": head, "dirty": False, "jobs": 2, "same_as_now": True if clean else None}
+    assert by_key[(head, True)]["same_as_now"] is None  # uncommitted changes: cannot tell
+    assert by_key[(None, None)] == {"commit": None, "dirty": None, "jobs": 1, "same_as_now": None}
+    if older:
+        assert by_key[(older, False)]["same_as_now"] is (False if clean else None)
+    assert sum(r["jobs"] for r in rows) == 4 + bool(older)
+
+
 def test_report_only_writes_the_finished_runs_and_runs_nothing(tmp_path):
     from pathrl.experiments.exploration import reproduce
 

@@ -39,7 +39,7 @@ import numpy as np
 
 from pathrl._checks import check_int
 from pathrl.config import budget, quick_mode
-from pathrl.experiments.runner import Job, load_result, run_jobs
+from pathrl.experiments.runner import Job, code_provenance, load_result, run_jobs
 
 #: Table 2 of the PPS paper: final coverage (percent of visited bins) by (method, exploring starts).
 PAPER_COVERAGE = {
@@ -712,6 +712,7 @@ def write_outputs(results: dict, out, steps: int, n_seeds: int) -> dict:
         "session_wall_seconds": float(sum(s["wall_seconds"] for s in sessions)),
         "busy_wall_seconds": busy_seconds(results),
         "sessions": sessions,
+        "code": code_provenance(results),
     }
     (out / "summary.json").write_text(json.dumps(summary, indent=1))
     (out / "README.md").write_text(_readme(summary, heatmaps, notes=(out / "NOTES.md").exists()))
@@ -763,4 +764,23 @@ CSV: `returns.csv`. Per-run results: `<method>-s<seed>.json` (+ `.npz`: occupanc
 
 ## The paper's claims, checked (`claims.md`)
 
-{_claims_markdown(summary.get("claims", []))}{notes}"""
+{_claims_markdown(summary.get("claims", []))}
+## Code that made the runs
+
+{_code_markdown(summary.get("code", []))}{notes}"""
+
+
+def _code_markdown(rows: list[dict]) -> str:
+    """The table of :func:`pathrl.experiments.runner.code_provenance`, for the README."""
+    words = {True: "yes", False: "**no**", None: "unknown"}
+    lines = [
+        "Each run records the commit it was made by (`\"code\"` in its json). A resumed reproduction",
+        "skips finished runs whatever code made them, so this says which runs came from which code.",
+        "",
+        "| commit | uncommitted changes in `pathrl/` | runs | `pathrl/` as checked out now |",
+        "|---|---|---|---|",
+    ]
+    for r in rows:
+        commit = f"`{r['commit'][:10]}`" if r["commit"] else "not recorded (made before the record)"
+        lines.append(f"| {commit} | {words[r['dirty']]} | {r['jobs']} | {words[r['same_as_now']]} |")
+    return "\n".join(lines) + "\n"

@@ -93,28 +93,66 @@ def load_result(out_dir: Path, name: str) -> dict | None:
     return result
 
 
-def code_version() -> dict:
-    """Which code made a result: ``pathrl``'s version and, in a git checkout, the commit and
-    whether the working tree had uncommitted changes (``None`` outside git). Saved with every
-    result, since a rerun skips finished jobs whatever code made them."""
+def _git(*args: str) -> str | None:
+    """The stripped output of ``git args`` in the checkout holding ``pathrl``, or None (no git,
+    not a checkout, or an error)."""
     import subprocess
 
     import pathrl
 
-    info = {"pathrl": pathrl.__version__, "commit": None, "dirty": None}
     root = Path(pathrl.__file__).resolve().parents[1]
     try:
-        commit = subprocess.run(["git", "rev-parse", "HEAD"], cwd=root, capture_output=True, text=True, timeout=10)
-        if commit.returncode == 0:
-            status = subprocess.run(
-                ["git", "status", "--porcelain", "--untracked-files=no", "--", "pathrl"],
-                cwd=root, capture_output=True, text=True, timeout=10,
-            )
-            info["commit"] = commit.stdout.strip()
-            info["dirty"] = bool(status.stdout.strip()) if status.returncode == 0 else None
+        done = subprocess.run(["git", *args], cwd=root, capture_output=True, text=True, timeout=10)
     except (OSError, subprocess.SubprocessError):
-        pass
-    return info
+        return None
+    return done.stdout.strip() if done.returncode == 0 else None
+
+
+_CODE_VERSION: dict | None = None
+
+
+def code_version() -> dict:
+    """Which code made a result: ``pathrl``'s version and, in a git checkout, the commit and
+    whether ``pathrl/`` had uncommitted changes (``None`` outside git). Saved with every result,
+    since a rerun skips finished jobs whatever code made them.
+
+    Read once per process, at its first call (:func:`_run_one` calls it before a job starts), so
+    it names the code the process loaded, even if commits land while the job runs."""
+    global _CODE_VERSION
+    if _CODE_VERSION is None:
+        import pathrl
+
+        info = {"pathrl": pathrl.__version__, "commit": None, "dirty": None}
+        commit = _git("rev-parse", "HEAD")
+        if commit is not None:
+            status = _git("status", "--porcelain", "--untracked-files=no", "--", "pathrl")
+            info["commit"] = commit
+            info["dirty"] = bool(status) if status is not None else None
+        _CODE_VERSION = info
+    return dict(_CODE_VERSION)
+
+
+def code_provenance(results: dict) -> list[dict]:
+    """Which code made the finished ``results`` (``{name: result or None}``): one row per
+    (commit, dirty) with its number of jobs, and whether that commit's ``pathrl/`` is the one
+    checked out now (``same_as_now``: None when unknown, e.g. no record, no git, or uncommitted
+    changes on either side). Rows are sorted by number of jobs, most first."""
+    counts: dict[tuple, int] = {}
+    for r in results.values():
+        if r is not None:
+            code = r.get("code") or {}
+            key = (code.get("commit"), code.get("dirty"))
+            counts[key] = counts.get(key, 0) + 1
+    now_dirty = _git("status", "--porcelain", "--untracked-files=no", "--", "pathrl")
+    now_tree = _git("rev-parse", "HEAD:pathrl") if now_dirty == "" else None
+    rows = []
+    for (commit, dirty), n in sorted(counts.items(), key=lambda kv: (-kv[1], str(kv[0]))):
+        same = None
+        if commit is not None and dirty is False and now_tree is not None:
+            tree = _git("rev-parse", f"{commit}:pathrl")
+            same = None if tree is None else tree == now_tree
+        rows.append({"commit": commit, "dirty": dirty, "jobs": n, "same_as_now": same})
+    return rows
 
 
 def _run_one(job: Job, out_dir: str) -> str:
@@ -122,6 +160,7 @@ def _run_one(job: Job, out_dir: str) -> str:
     from pathrl.config import single_thread
 
     single_thread()
+    code = code_version()
     module, fn_name = job.fn.split(":")
     fn = getattr(importlib.import_module(module), fn_name)
     t0 = time.perf_counter()
@@ -131,7 +170,7 @@ def _run_one(job: Job, out_dir: str) -> str:
     result = dict(result)
     result.setdefault("job", {"name": job.name, "fn": job.fn, "kwargs": job.kwargs})
     result.setdefault("wall_seconds", time.perf_counter() - t0)
-    result.setdefault("code", code_version())
+    result.setdefault("code", code)
     save_result(Path(out_dir), job.name, result)
     return job.name
 
