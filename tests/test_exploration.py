@@ -8,6 +8,7 @@ import subprocess
 import sys
 import textwrap
 import time
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -328,6 +329,16 @@ def test_code_provenance_counts_runs_per_commit_and_compares_pathrl_with_now():
     if older:
         assert by_key[(older, False)]["same_as_now"] is (False if clean else None)
     assert sum(r["jobs"] for r in rows) == 4 + bool(older)
+
+    from pathrl.experiments.exploration import warn_other_code
+
+    if older and clean:
+        with pytest.warns(UserWarning, match=r"1 finished run\(s\) in out were made by a commit whose pathrl/ differs"):
+            assert warn_other_code(results, "out") == 1
+    results.pop("f", None)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert warn_other_code(results, "out") == 0  # same code, unknown code or no record: no warning
 
 
 def test_report_only_writes_the_finished_runs_and_runs_nothing(tmp_path):

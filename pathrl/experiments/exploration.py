@@ -33,6 +33,7 @@ import platform
 import shlex
 import sys
 import time
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -313,6 +314,21 @@ def _check_resumable(jobs: list[Job], out: Path) -> None:
             )
 
 
+def warn_other_code(results: dict, out) -> int:
+    """Warn, before a resume, that finished runs in ``out`` came from other ``pathrl/`` code than
+    the checkout's (:func:`~pathrl.experiments.runner.code_provenance`): the runner keeps them,
+    whatever code made them. Returns how many there are."""
+    other = sum(r["jobs"] for r in code_provenance(results) if r["same_as_now"] is False)
+    if other:
+        warnings.warn(
+            f"{other} finished run(s) in {out} were made by a commit whose pathrl/ differs from the code "
+            "checked out now; they are kept, not rerun (README.md: 'Code that made the runs'). "
+            "Delete their .json files to rerun them with this code.",
+            stacklevel=2,
+        )
+    return other
+
+
 def _clean_stale_temp_files(out: Path) -> None:
     """Remove the hidden temporary files a killed run leaves behind (see runner._atomic_write)."""
     for tmp in out.glob(".*.tmp"):
@@ -350,7 +366,9 @@ def reproduce(
             raise ValueError(f"{out} holds no finished run of this reproduction: nothing to report (run it first)")
         return write_outputs(results, out, steps=steps, n_seeds=n_seeds)
     _clean_stale_temp_files(out)
-    n_done = sum(load_result(out, j.name) is not None for j in job_list)
+    finished = {j.name: load_result(out, j.name) for j in job_list}
+    n_done = sum(r is not None for r in finished.values())
+    warn_other_code(finished, out)
     started = time.time()
     results = run_jobs(job_list, out, n_jobs=n_jobs, progress=progress, desc="exploration runs")
     session = {
