@@ -26,6 +26,7 @@ from pathrl.analysis.evaluation import (
 from pathrl.envs.double_integrator import DoubleIntegratorEnv
 from pathrl.envs.rewards import G1, G2
 from pathrl.experiments.exploration import (
+    EXTENSIONS,
     PAPER_COVERAGE,
     _check_resumable,
     _grid_points,
@@ -131,6 +132,11 @@ def test_jobs_one_per_method_and_seed():
         "ppo-s00", "ppo-es-s00", "ddpg-s00", "ddpg-es-s00", "sac-s00", "sac-es-s00", "pps-s00"}
     assert make_jobs([0], 500, methods=[("pps_ft", False)])[0].kwargs["finetune_steps"] == 500
     assert make_jobs([0], 500, methods=[("pps_sb3", False)])[0].kwargs["preset"] == "sb3"
+    control = make_jobs([0], 500, methods=[("sac_sb3", False)])[0]  # the control of pps_sb3: online SAC, SB3 nets
+    assert (control.name, control.fn) == ("sac_sb3-s00", "pathrl.experiments.exploration:run_online")
+    assert control.kwargs == dict(algo="sac", exploring_starts=False, seed=0, steps=500, preset="sb3", method="sac_sb3")
+    # within a seed the slowest jobs come first
+    assert [j.name for j in make_jobs([0], 500, methods=EXTENSIONS)] == ["pps_sb3-s00", "sac_sb3-s00", "pps_ft-s00"]
     # the arguments of results already on disk must not change, or resuming refuses them
     assert make_jobs([0], 500, methods=[("pps", False)])[0].kwargs == dict(seed=0, steps=500, preset="sb2",
                                                                             finetune_steps=0)
@@ -138,6 +144,8 @@ def test_jobs_one_per_method_and_seed():
                                                                            steps=500, preset="sb2")
     with pytest.raises(ValueError, match="method"):
         make_jobs([0], 500, methods=[("pps", True)])
+    with pytest.raises(ValueError, match="method"):
+        make_jobs([0], 500, methods=[("sac_sb3", True)])
     assert method_label("sac", True) == "SAC + ES"
 
 
@@ -232,6 +240,12 @@ def test_run_online_ablations():
     assert r["n_states"] == 200 and len(r["episode_returns"]) == 2
     with pytest.raises(ValueError, match="noise_sigma"):
         run_online("sac", False, 0, 200, noise_sigma=0.2)
+    control = run_online("sac", False, 0, 200, preset="sb3", method="sac_sb3")
+    assert (control["algo"], control["preset"]) == ("sac_sb3", "sb3")
+    for kw in (dict(preset="sb2"), dict(algo="ddpg")):  # the variant must name its own algo and preset
+        with pytest.raises(ValueError, match="method must be None or a variant"):
+            run_online(**{"algo": "sac", "preset": "sb3", **kw}, exploring_starts=False, seed=0, steps=200,
+                       method="sac_sb3")
 
 
 def test_run_pps_and_its_extensions_small():
@@ -281,6 +295,18 @@ def test_claims_follow_the_numbers():
 
     no_sac = [r for r in rows if (r["algo"], r["exploring_starts"]) != ("sac", False)]
     assert {c["holds"] for c in check_claims(no_sac) if "beats SAC" in c["claim"]} == {None}
+
+    # "PPS, SB3 nets" against SAC and, once it has runs, against its control "SAC, SB3 nets"
+    rows.append(_row("pps_sb3", False, 90.0, 90.0, 11))
+    by_claim = {c["claim"]: c["holds"] for c in check_claims(rows)}
+    assert by_claim["PPS, SB3 nets beats SAC (no exploring starts) on median return"] is True
+    assert not any("beats SAC, SB3 nets" in k for k in by_claim)  # no control runs yet
+    rows.append(_row("sac_sb3", False, 12.0, 99.0, 11))
+    claims = {c["claim"]: c for c in check_claims(rows)}
+    assert claims["PPS, SB3 nets beats SAC, SB3 nets (no exploring starts) on median return"]["holds"] is False
+    assert claims["PPS, SB3 nets beats SAC, SB3 nets (no exploring starts) on runs reaching G2"]["holds"] is False  # tie
+    assert claims["PPS, SB3 nets beats SAC, SB3 nets (no exploring starts) on median return"]["evidence"] == (
+        "PPS, SB3 nets 90.0 against SAC, SB3 nets 99.0")
 
 
 def test_each_result_records_the_code_that_made_it(tmp_path):

@@ -12,8 +12,10 @@ Reinforcement Learning?"): Table 2 (coverage) and Figure 3 (returns), from one r
   gradient steps as online SAC makes (:func:`run_pps`). Coverage is over the tree's states.
 - Extensions, not in the paper (:data:`EXTENSIONS`): "PPS + fine-tuning" (``"pps_ft"``: PPS, then
   ``steps`` more of online SAC) and "PPS, SB3 nets" (``"pps_sb3"``: PPS with SAC at SB3's default
-  settings, [256, 256] networks and batch 256, for the same number of gradient steps). Add them to
-  a finished reproduction with ``reproduce(methods=METHODS + EXTENSIONS)`` into the same folder.
+  settings, [256, 256] networks and batch 256, for the same number of gradient steps), with its
+  control "SAC, SB3 nets" (``"sac_sb3"``: online SAC at those settings, no exploring starts), which
+  tells the planner's data from the bigger networks. Add them to a finished reproduction with
+  ``reproduce(methods=METHODS + EXTENSIONS)`` into the same folder.
 
 Each run's score (Figure 3) is the mean return of 10 deterministic evaluation episodes from
 (0, 0), 10 learning episodes apart at the end of training (:mod:`pathrl.analysis.evaluation`);
@@ -64,9 +66,13 @@ METHODS = [
     ("sac", True),
 ]
 ONLINE = ("ppo", "ddpg", "sac")
-#: Our extensions of PPS (module docstring).
-EXTENSIONS = [("pps_ft", False), ("pps_sb3", False)]
+#: Our extensions of PPS, and the control of "PPS, SB3 nets" (module docstring).
+EXTENSIONS = [("pps_ft", False), ("pps_sb3", False), ("sac_sb3", False)]
 PPS_METHODS = ("pps", "pps_ft", "pps_sb3")
+#: Online methods at another preset than the paper's: method -> (algo, preset).
+ONLINE_VARIANTS = {"sac_sb3": ("sac", "sb3")}
+#: Figure 3's comparisons: (method, the SAC it must beat, without exploring starts).
+BASELINES = [("pps", "sac"), ("pps_ft", "sac"), ("pps_sb3", "sac"), ("pps_sb3", "sac_sb3")]
 _ALL = METHODS + EXTENSIONS
 
 #: Evaluation protocol of Figure 3.
@@ -82,6 +88,7 @@ def method_label(algo: str, exploring_starts: bool = False) -> str:
         "ppo": "PPO",
         "ddpg": "DDPG",
         "sac": "SAC",
+        "sac_sb3": "SAC, SB3 nets",
         "pps": "PPS",
         "pps_ft": "PPS + fine-tuning",
         "pps_sb3": "PPS, SB3 nets",
@@ -131,6 +138,7 @@ def run_online(
     progress: bool = False,
     noise_sigma: float | None = None,
     timeout_as_terminal: bool = False,
+    method: str | None = None,
 ) -> dict:
     """One run of PPO, DDPG or SAC for ``steps`` env steps (one job of the reproduction).
 
@@ -139,6 +147,8 @@ def run_online(
     and the time per env step. Two ablations of the settings: ``noise_sigma`` gives DDPG Gaussian
     action noise (the SB2 preset has none), and ``timeout_as_terminal`` trains on SB2's view of
     a time-limit end as a terminal state (:class:`~pathrl.rl.agents.TimeoutAsTerminal`).
+    ``method`` names the result's method in the tables: ``algo`` by default, or a key of
+    :data:`ONLINE_VARIANTS` that matches ``algo`` and ``preset`` (``"sac_sb3"``).
     """
     import gymnasium as gym
 
@@ -148,6 +158,11 @@ def run_online(
 
     if algo not in ONLINE:
         raise ValueError(f"algo must be one of {ONLINE}, got {algo!r}")
+    if method is not None and ONLINE_VARIANTS.get(method) != (algo, preset):
+        raise ValueError(
+            f"method must be None or a variant of algo={algo!r} at preset={preset!r} "
+            f"(one of {ONLINE_VARIANTS}), got {method!r}"
+        )
     steps = check_int("steps", steps, low=EPISODE_STEPS)
     env = gym.make("pathrl/DoubleIntegrator-v0", exploring_starts=bool(exploring_starts)).unwrapped
     if timeout_as_terminal:
@@ -166,7 +181,7 @@ def run_online(
     model.learn(steps, callback=[recorder, evaluator], progress_bar=progress)
     seconds = time.perf_counter() - t0
     return {
-        "algo": algo,
+        "algo": method or algo,
         "exploring_starts": bool(exploring_starts),
         "seed": seed,
         "steps": steps,
@@ -272,15 +287,19 @@ def make_jobs(seeds, steps: int, methods=None, preset: str = "sb2") -> list[Job]
     seeds; within a seed the slowest (SAC, PPS) come first, for load balance."""
     methods = list(METHODS if methods is None else methods)
     for algo, es in methods:
-        if algo not in ONLINE + PPS_METHODS or (algo in PPS_METHODS and es):
+        if algo not in ONLINE + PPS_METHODS + tuple(ONLINE_VARIANTS) or (algo not in ONLINE and es):
             raise ValueError(f"unknown method {(algo, es)!r}; choose from {_ALL}")
-    order = {"sac": 0, "pps_ft": 1, "pps_sb3": 1, "pps": 2, "ddpg": 3, "ppo": 4}
+    order = {"sac_sb3": 0, "pps_sb3": 0, "sac": 1, "pps_ft": 1, "pps": 2, "ddpg": 3, "ppo": 4}
     methods.sort(key=lambda m: (order[m[0]], m[1]))
     jobs = []
     for seed in seeds:
         for algo, es in methods:
             if algo in ONLINE:
                 kw = dict(algo=algo, exploring_starts=es, seed=seed, steps=steps, preset=preset)
+                fn = "pathrl.experiments.exploration:run_online"
+            elif algo in ONLINE_VARIANTS:
+                base, variant_preset = ONLINE_VARIANTS[algo]
+                kw = dict(algo=base, exploring_starts=es, seed=seed, steps=steps, preset=variant_preset, method=algo)
                 fn = "pathrl.experiments.exploration:run_online"
             else:
                 kw = dict(
@@ -550,7 +569,8 @@ def check_claims(rows: list[dict]) -> list[dict]:
     - each Table 2 cell within :data:`COVERAGE_TOLERANCE` points of the paper's;
     - PPS coverage at least the paper's 79.3%;
     - PPS (and each extension) above SAC without exploring starts on median return, and
-      reaching G2 in more runs (Figure 3 and the paper's Section 3).
+      reaching G2 in more runs (Figure 3 and the paper's Section 3); "PPS, SB3 nets" also above
+      its control "SAC, SB3 nets" (:data:`BASELINES`).
     """
     cell = {(r["algo"], r["exploring_starts"]): r for r in rows}
     claims = []
@@ -578,28 +598,24 @@ def check_claims(rows: list[dict]) -> list[dict]:
             else f"every run: {pps['coverage_min']:.1f}-{pps['coverage_max']:.1f}% over {pps['runs']} runs",
         }
     )
-    sac = cell.get(("sac", False))
-    for algo in PPS_METHODS:
-        r = cell.get((algo, False))
-        if r is None and algo != "pps":
-            continue  # extensions are optional
-        label = method_label(algo)
-        for what, ours, theirs, fmt in (
-            ("median return", "return_median", "return_median", "{:.1f}"),
-            ("runs reaching G2", "runs_reaching_g2", "runs_reaching_g2", "{:d}"),
-        ):
-            name = f"{label} beats SAC (no exploring starts) on {what}"
-            if r is None or sac is None:
+    for algo, baseline in BASELINES:
+        r, base = cell.get((algo, False)), cell.get((baseline, False))
+        if algo != "pps" and (r is None or (base is None and baseline != "sac")):
+            continue  # extensions and their controls are optional
+        label, base_label = method_label(algo), method_label(baseline)
+        for what, key, fmt in (("median return", "return_median", "{:.1f}"), ("runs reaching G2", "runs_reaching_g2", "{:d}")):
+            name = f"{label} beats {base_label} (no exploring starts) on {what}"
+            if r is None or base is None:
                 claims.append({"claim": name, "holds": None, "evidence": "no runs"})
                 continue
+            ours, theirs = fmt.format(r[key]), fmt.format(base[key])
             claims.append(
                 {
                     "claim": name,
-                    "holds": r[ours] > sac[theirs],
-                    "evidence": f"{label} {fmt.format(r[ours])} of {r['runs']} runs against SAC "
-                    f"{fmt.format(sac[theirs])} of {sac['runs']}"
-                    if what.startswith("runs")
-                    else f"{label} {fmt.format(r[ours])} against SAC {fmt.format(sac[theirs])}",
+                    "holds": r[key] > base[key],
+                    "evidence": f"{label} {ours} of {r['runs']} runs against {base_label} {theirs} of {base['runs']}"
+                    if key == "runs_reaching_g2"
+                    else f"{label} {ours} against {base_label} {theirs}",
                 }
             )
     return claims
