@@ -106,6 +106,7 @@ def test_load_comparison_reads_finished_runs(folder):
     assert pps["runs_reaching_g2"] == 1 and comp.row("ddpg") is None
     status = comp.status()
     assert "4 of 77 runs finished" in status and "PPS 2" in status and "SAC + ES 1" in status
+    assert "4 runs finished (3 planned when its tables were last written" in er.load_comparison(folder, 3).status()
 
 
 def test_load_comparison_of_a_missing_folder(tmp_path):

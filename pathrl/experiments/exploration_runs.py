@@ -57,11 +57,15 @@ class Comparison:
         if not self.results:
             return (f"{self.folder}: no finished runs yet. `pathrl reproduce exploration --jobs 2` writes them "
                     "(resumable; the paper's 11 seeds x 7 methods x 1e5 steps take many CPU-hours).")
-        planned = f" of {self.planned}" if self.planned else ""
+        done = f"{len(self.results)} of {self.planned} runs" if self.planned else f"{len(self.results)} runs"
+        if self.planned and len(self.results) > self.planned:  # runs added since the tables were written
+            done = (f"{len(self.results)} runs finished ({self.planned} planned when its tables were last written; "
+                    "`pathrl reproduce exploration --report-only` rewrites them)")
+        else:
+            done += " finished"
         per = ", ".join(f"{r['method']} {r['runs']}" for r in self.rows)
         steps = " / ".join(f"{s:,}" for s in self.steps)
-        return (f"{self.folder}: {len(self.results)}{planned} runs finished, {steps} env steps each; "
-                f"runs per method: {per}")
+        return f"{self.folder}: {done}, {steps} env steps each; runs per method: {per}"
 
 
 def _planned(folder: Path) -> int | None:
