@@ -349,11 +349,14 @@ def test_code_provenance_counts_runs_per_commit_and_compares_pathrl_with_now():
         results["f"] = {"code": {"commit": older, "dirty": False}}
     rows = code_provenance(results)
     by_key = {(r["commit"], r["dirty"]): r for r in rows}
-    assert rows[0] == {"commit": head, "dirty": False, "jobs": 2, "same_as_now": True if clean else None}
+    assert rows[0] == {"commit": head, "dirty": False, "jobs": 2, "same_as_now": True if clean else None, "changed": []}
     assert by_key[(head, True)]["same_as_now"] is None  # uncommitted changes: cannot tell
-    assert by_key[(None, None)] == {"commit": None, "dirty": None, "jobs": 1, "same_as_now": None}
+    assert by_key[(None, None)] == {"commit": None, "dirty": None, "jobs": 1, "same_as_now": None, "changed": []}
     if older:
         assert by_key[(older, False)]["same_as_now"] is (False if clean else None)
+        if clean:  # the files that differ, named
+            changed = by_key[(older, False)]["changed"]
+            assert changed and all(f.startswith("pathrl/") for f in changed)
     assert sum(r["jobs"] for r in rows) == 4 + bool(older)
 
     from pathrl.experiments.exploration import warn_other_code

@@ -806,7 +806,7 @@ CSV: `returns.csv`. Per-run results: `<method>-s<seed>.json` (+ `.npz`: occupanc
 
 def _code_markdown(rows: list[dict]) -> str:
     """The table of :func:`pathrl.experiments.runner.code_provenance`, for the README."""
-    words = {True: "yes", False: "**no**", None: "unknown"}
+    words = {True: "yes", False: "no", None: "unknown"}
     lines = [
         "Each run records the commit it was made by (`\"code\"` in its json). A resumed reproduction",
         "skips finished runs whatever code made them, so this says which runs came from which code.",
@@ -816,5 +816,9 @@ def _code_markdown(rows: list[dict]) -> str:
     ]
     for r in rows:
         commit = f"`{r['commit'][:10]}`" if r["commit"] else "not recorded (made before the record)"
-        lines.append(f"| {commit} | {words[r['dirty']]} | {r['jobs']} | {words[r['same_as_now']]} |")
+        now = words[r["same_as_now"]]
+        if r["same_as_now"] is False:
+            files = ", ".join(f"`{f.removeprefix('pathrl/')}`" for f in r.get("changed", []))
+            now = f"**no**: changed since, {files}" if files else "**no**"
+        lines.append(f"| {commit} | {words[r['dirty']]} | {r['jobs']} | {now} |")
     return "\n".join(lines) + "\n"

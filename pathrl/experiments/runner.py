@@ -136,7 +136,8 @@ def code_provenance(results: dict) -> list[dict]:
     """Which code made the finished ``results`` (``{name: result or None}``): one row per
     (commit, dirty) with its number of jobs, and whether that commit's ``pathrl/`` is the one
     checked out now (``same_as_now``: None when unknown, e.g. no record, no git, or uncommitted
-    changes on either side). Rows are sorted by number of jobs, most first."""
+    changes on either side; ``changed``: the ``pathrl/`` files that differ when it is False).
+    Rows are sorted by number of jobs, most first."""
     counts: dict[tuple, int] = {}
     for r in results.values():
         if r is not None:
@@ -147,11 +148,13 @@ def code_provenance(results: dict) -> list[dict]:
     now_tree = _git("rev-parse", "HEAD:pathrl") if now_dirty == "" else None
     rows = []
     for (commit, dirty), n in sorted(counts.items(), key=lambda kv: (-kv[1], str(kv[0]))):
-        same = None
+        same, changed = None, []
         if commit is not None and dirty is False and now_tree is not None:
             tree = _git("rev-parse", f"{commit}:pathrl")
             same = None if tree is None else tree == now_tree
-        rows.append({"commit": commit, "dirty": dirty, "jobs": n, "same_as_now": same})
+            if same is False:
+                changed = (_git("diff", "--name-only", commit, "HEAD", "--", "pathrl") or "").split()
+        rows.append({"commit": commit, "dirty": dirty, "jobs": n, "same_as_now": same, "changed": changed})
     return rows
 
 
