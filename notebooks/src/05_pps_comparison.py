@@ -182,8 +182,11 @@ else:
 # %% [markdown]
 # The critic climbs slowly and stays far below $V^*(s_0)$; the policy heads for $G_1$, then for $G_2$, and then a jump in the
 # critic turns it round: it drives into the left wall and ends near the start. Online SAC meets the same errors with fresh data
-# from its own policy. Our two extensions of PPS, bigger batches and online fine-tuning, are in
-# `pathrl reproduce exploration --extensions`, and `results/exploration/NOTES.md` has the details.
+# from its own policy. Our two extensions of PPS are in `pathrl reproduce exploration --extensions`: "PPS, SB3 nets" trains
+# the offline critic with SB3's bigger networks and batches, and "PPS + fine-tuning" lets it act and correct itself online
+# afterwards (with $10^5$ more env steps, twice the interaction of the others). "SAC, SB3 nets", online SAC with the same
+# bigger networks, is the control that tells the planner's data from the networks. Their committed runs are in the tables
+# and the claims above, beside the paper's methods; `results/exploration/NOTES.md` has the details.
 #
 # ## 6. A small version, run live
 #
