@@ -324,6 +324,22 @@ def test_each_result_records_the_code_that_made_it(tmp_path):
         assert len(code["commit"]) == 40 and isinstance(code["dirty"], bool)
 
 
+def test_run_jobs_uses_the_results_its_caller_already_loaded(tmp_path):
+    from pathrl.experiments.runner import run_jobs
+
+    out = tmp_path / "out"
+    jobs = [Job(name, "pathrl.analysis.evaluation:summarize_run",
+                {"evaluations": [{"return": r, "goal": "G1"}]}) for name, r in (("a", 1.0), ("b", 2.0))]
+    done = run_jobs(jobs[:1], out, progress=False)
+    finished = {"a": done["a"], "b": None}
+    (out / "a.json").unlink()  # were "a" read again, it would now be missing and rerun
+    results = run_jobs(jobs, out, progress=False, finished=finished)
+    assert results["a"] is done["a"] and not (out / "a.json").exists()
+    assert results["b"] == load_result(out, "b") and results["b"]["score"] == 2.0
+    with pytest.raises(ValueError, match="finished must hold every job's result or None; missing: b"):
+        run_jobs(jobs, out, progress=False, finished={"a": None})
+
+
 def test_code_provenance_counts_runs_per_commit_and_compares_pathrl_with_now():
     from pathrl.experiments.runner import _git, code_provenance
 

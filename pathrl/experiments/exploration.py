@@ -389,7 +389,7 @@ def reproduce(
     n_done = sum(r is not None for r in finished.values())
     warn_other_code(finished, out)
     started = time.time()
-    results = run_jobs(job_list, out, n_jobs=n_jobs, progress=progress, desc="exploration runs")
+    results = run_jobs(job_list, out, n_jobs=n_jobs, progress=progress, desc="exploration runs", finished=finished)
     session = {
         "started": time.strftime("%Y-%m-%d %H:%M:%S", time.localtime(started)),
         "wall_seconds": time.time() - started,

@@ -178,11 +178,14 @@ def _run_one(job: Job, out_dir: str) -> str:
     return job.name
 
 
-def run_jobs(jobs: list[Job], out_dir, n_jobs: int = 1, progress: bool = True, desc: str = "jobs") -> dict:
+def run_jobs(jobs: list[Job], out_dir, n_jobs: int = 1, progress: bool = True, desc: str = "jobs",
+             finished: dict | None = None) -> dict:
     """Run the unfinished ``jobs`` with ``n_jobs`` processes; return ``{name: result}`` for all.
 
     Finished jobs (a readable result in ``out_dir``) are skipped. ``n_jobs=1`` runs in this
-    process, which is what tests and notebooks in quick mode use.
+    process, which is what tests and notebooks in quick mode use. ``finished``, if given, is
+    ``{name: result or None}`` for every job, as already loaded from ``out_dir`` by the caller:
+    it is used instead of reading each result file again.
     """
     n_jobs = check_int("n_jobs", n_jobs, low=1, high=256)
     names = [j.name for j in jobs]
@@ -190,7 +193,11 @@ def run_jobs(jobs: list[Job], out_dir, n_jobs: int = 1, progress: bool = True, d
         raise ValueError("jobs must have unique names")
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    todo = [j for j in jobs if load_result(out, j.name) is None]
+    if finished is None:
+        finished = {name: load_result(out, name) for name in names}
+    elif missing := [name for name in names if name not in finished]:
+        raise ValueError(f"finished must hold every job's result or None; missing: {', '.join(missing[:5])}")
+    todo = [j for j in jobs if finished[j.name] is None]
     from tqdm.auto import tqdm
 
     bar = tqdm(total=len(jobs), initial=len(jobs) - len(todo), desc=desc, disable=not progress)
@@ -205,4 +212,5 @@ def run_jobs(jobs: list[Job], out_dir, n_jobs: int = 1, progress: bool = True, d
         for _ in parallel(delayed(_run_one)(job, str(out)) for job in todo):
             bar.update(1)
     bar.close()
-    return {name: load_result(out, name) for name in names}
+    ran = {j.name for j in todo}
+    return {name: load_result(out, name) if name in ran else finished[name] for name in names}
