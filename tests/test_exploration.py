@@ -306,7 +306,7 @@ def test_claims_follow_the_numbers():
     assert claims["PPS, SB3 nets beats SAC, SB3 nets (no exploring starts) on median return"]["holds"] is False
     assert claims["PPS, SB3 nets beats SAC, SB3 nets (no exploring starts) on runs reaching G2"]["holds"] is False  # tie
     assert claims["PPS, SB3 nets beats SAC, SB3 nets (no exploring starts) on median return"]["evidence"] == (
-        "PPS, SB3 nets 90.0 against SAC, SB3 nets 99.0")
+        "PPS, SB3 nets 90.0 (median of 11 runs) against SAC, SB3 nets 99.0 (of 11)")
 
 
 def test_each_result_records_the_code_that_made_it(tmp_path):

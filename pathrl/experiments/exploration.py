@@ -615,7 +615,7 @@ def check_claims(rows: list[dict]) -> list[dict]:
                     "holds": r[key] > base[key],
                     "evidence": f"{label} {ours} of {r['runs']} runs against {base_label} {theirs} of {base['runs']}"
                     if key == "runs_reaching_g2"
-                    else f"{label} {ours} against {base_label} {theirs}",
+                    else f"{label} {ours} (median of {r['runs']} runs) against {base_label} {theirs} (of {base['runs']})",
                 }
             )
     return claims
