@@ -399,6 +399,30 @@ def test_report_only_writes_the_finished_runs_and_runs_nothing(tmp_path):
     assert sorted(p.name for p in out.glob("*-s*.json")) == ["ppo-s00.json"]
     assert "Jobs finished: 1 of 14" in (out / "README.md").read_text()
     assert "not measured" in (out / "claims.md").read_text()
+    runs_md = (out / "runs.md").read_text()
+    assert "| seed | PPO |" in runs_md and "| 0 | " in runs_md and "| 1 | " not in runs_md
+
+
+def test_per_run_table_says_where_each_seed_ends():
+    from pathrl.experiments.exploration import _per_seed_markdown, per_run
+
+    def run(algo, seed, score, goals, es=False):
+        return {"algo": algo, "exploring_starts": es, "seed": seed, "score": score, "goals": goals,
+                "n_g1": goals.count("G1"), "n_g2": goals.count("G2"), "reaches_g2": goals.count("G2") >= 5,
+                "coverage": 10.0 + seed, "evaluations": [], "wall_seconds": 120.0,
+                "code": {"commit": "a" * 40, "dirty": False}}
+
+    results = {"pps-s01": run("pps", 1, 60.0, ["G2"] * 6 + ["none"] * 4),
+               "sac-s00": run("sac", 0, 74.5, ["G1"] * 10),
+               "pps-s00": run("pps", 0, 3.7, ["none"] * 6 + ["G1"] * 4),
+               "sac-s01": None}
+    rows = per_run(results)
+    assert [(r["method"], r["seed"], r["ends_at"]) for r in rows] == [
+        ("SAC", 0, "G1"), ("PPS", 0, "-"), ("PPS", 1, "G2")]
+    assert rows[0]["wall_minutes"] == 2.0 and rows[0]["commit"] == "a" * 10 and rows[0]["short_of_goal"] is None
+    table = _per_seed_markdown(rows)
+    assert "| seed | SAC | PPS |" in table
+    assert "| 0 | 74.5 (G1) | 3.7 (-) |" in table and "| 1 |  | 60.0 (G2) |" in table
 
 
 def test_cli_exploration_only_flags_refused_for_path_following():

@@ -484,6 +484,52 @@ def summarize(results: dict) -> list[dict]:
     return rows
 
 
+def per_run(results: dict) -> list[dict]:
+    """One row per finished run, in the order of :func:`summarize` and then by seed: its score
+    (Figure 3), coverage (Table 2), where it ends (``"G2"`` or ``"G1"`` when at least half of its
+    evaluation episodes end there, else ``"-"``), how far short of that goal, and its wall time
+    and commit. The per-seed view behind the medians, so paired seeds can be compared."""
+    from pathrl.analysis.evaluation import distance_short_of_goal
+
+    order = {m: i for i, m in enumerate(_ALL)}
+    runs = sorted((r for r in results.values() if r is not None),
+                  key=lambda r: (order.get((r["algo"], bool(r["exploring_starts"])), 99), r["seed"]))
+    rows = []
+    for r in runs:
+        half = len(r["goals"]) / 2
+        ends = "G2" if r["reaches_g2"] else "G1" if r["n_g1"] >= half else "-"
+        rows.append({
+            "method": method_label(r["algo"], bool(r["exploring_starts"])),
+            "algo": r["algo"],
+            "exploring_starts": bool(r["exploring_starts"]),
+            "seed": int(r["seed"]),
+            "score": float(r["score"]),
+            "ends_at": ends,
+            "coverage": float(r["coverage"]),
+            "short_of_goal": distance_short_of_goal(r.get("evaluations", ())),
+            "wall_minutes": float(r.get("wall_seconds", 0.0)) / 60,
+            "commit": ((r.get("code") or {}).get("commit") or "")[:10],
+        })
+    return rows
+
+
+def _per_seed_markdown(runs: list[dict]) -> str:
+    """Seeds down, methods across: each run's score and where it ends."""
+    methods = list(dict.fromkeys(r["method"] for r in runs))
+    seeds = sorted({r["seed"] for r in runs})
+    cell = {(r["method"], r["seed"]): f"{r['score']:.1f} ({r['ends_at']})" for r in runs}
+    lines = [
+        "Each run's score (Figure 3: the mean return of its 10 evaluation episodes) and where it ends",
+        "(G2 or G1 when at least half of its evaluation episodes end there). The CSV `runs.csv` adds",
+        "coverage, the distance short of the goal, wall time and commit.",
+        "",
+        "| seed | " + " | ".join(methods) + " |",
+        "|---:|" + "---:|" * len(methods),
+    ]
+    lines += [f"| {s} | " + " | ".join(cell.get((m, s), "") for m in methods) + " |" for s in seeds]
+    return "\n".join(lines) + "\n"
+
+
 def busy_seconds(results: dict) -> float:
     """Wall time during which at least one job ran: the length of the union of the jobs'
     ``[started_at, finished_at]`` intervals. Unlike a session's clock it survives interrupted
@@ -724,6 +770,9 @@ def write_outputs(results: dict, out, steps: int, n_seeds: int) -> dict:
     (out / "coverage.md").write_text(_coverage_markdown(rows))
     (out / "claims.md").write_text(_claims_markdown(claims))
     (out / "returns.md").write_text(_returns_markdown(rows, ceiling))
+    runs = per_run(results)
+    _write_csv(out / "runs.csv", runs, list(runs[0]) if runs else ["method", "seed"])
+    (out / "runs.md").write_text(_per_seed_markdown(runs))
     fig = return_boxplot(
         {r["method"]: r["scores"] for r in rows}, ceiling=ceiling, path=out / "returns_boxplot.png"
     )
@@ -794,7 +843,8 @@ CSV: `coverage.csv`. Heatmaps: {", ".join(f"`{h}`" for h in heatmaps)}.
 
 {_returns_markdown(rows, summary["ceiling"])}
 Box plot: `returns_boxplot.png` (the dashed line is the optimal return, `pathrl.bellman.optimal_return`).
-CSV: `returns.csv`. Per-run results: `<method>-s<seed>.json` (+ `.npz`: occupancy grid, training returns).
+CSV: `returns.csv`. Each run's score, seed by seed: `runs.md` and `runs.csv`. Per-run results:
+`<method>-s<seed>.json` (+ `.npz`: occupancy grid, training returns).
 
 ## The paper's claims, checked (`claims.md`)
 
