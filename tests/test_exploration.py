@@ -433,6 +433,33 @@ def test_cli_exploration_only_flags_refused_for_path_following():
             cli_main(["reproduce", "path-following", flag])
 
 
+def test_median_difference_interval_is_seeded_and_tells_a_clear_win_from_a_draw():
+    from pathrl.analysis.evaluation import median_difference_interval
+
+    sac = [74.0, 74.2, 74.4, 74.5, 74.5, 74.5, 74.6, 74.6, 74.7, 74.7, 74.7]
+    win = [90.0, 91.0, 92.0, 93.0, 95.0]
+    diff, low, high = median_difference_interval(win, sac)
+    assert diff == pytest.approx(92.0 - 74.5) and 0 < low <= diff <= high
+    assert median_difference_interval(win, sac) == (diff, low, high)  # same seed, same interval
+    mixed = [3.7, 72.0, 75.7, 85.8, 89.4]  # a higher median, but two runs below every SAC run
+    diff, low, high = median_difference_interval(mixed, sac)
+    assert diff > 0 and low < 0 < high
+    for bad, match in (({"level": 1.0}, "level must be in"), ({"n_resamples": 5}, "n_resamples must be an integer in"),
+                       ({"scores": []}, "scores must be a non-empty"), ({"baseline": [1.0, float("nan")]}, "baseline must be")):
+        kwargs = {"scores": win, "baseline": sac, **bad}
+        with pytest.raises(ValueError, match=match):
+            median_difference_interval(**kwargs)
+
+
+def test_median_claims_give_the_bootstrap_interval_when_rows_carry_scores():
+    rows = [_row("sac", False, 12.0, 74.5, 0), _row("pps", False, 86.0, 92.0, 3, runs=3)]
+    rows[0]["scores"], rows[1]["scores"] = [74.4, 74.5, 74.6], [90.0, 92.0, 95.0]
+    claim = {c["claim"]: c for c in check_claims(rows)}["PPS beats SAC (no exploring starts) on median return"]
+    assert claim["holds"] is True
+    assert claim["evidence"].startswith("PPS 92.0 (median of 3 runs) against SAC 74.5 (of 11); difference +17.5, "
+                                        "95% bootstrap interval [+")
+
+
 def test_distance_short_of_goal_counts_only_episodes_at_a_goal():
     evals = [{"final_state": [5.9, 0.0], "goal": "G2"}, {"final_state": [-2.5, 0.03], "goal": "G1"},
              {"final_state": [0.0, 0.0], "goal": "none"}]

@@ -9,6 +9,8 @@ of the training process, equally spaced 10 learning episodes apart."
 - :func:`evaluate_episode` runs one deterministic episode from (0, 0) and says which goal it ends
   at (:func:`goal_reached`): G1 (the local optimum), G2 (the global one) or neither.
 - :func:`summarize_run` turns a run's evaluations into its score (the mean return).
+- :func:`median_difference_interval`: how sure a "beats on median return" claim is, from the
+  11 scores per method, by a seeded bootstrap.
 - :func:`return_boxplot` draws Figure 3 with a ceiling line: the optimal 100-step return from
   (0, 0), :func:`pathrl.bellman.optimal_return` (finite-horizon DP on a fine grid).
 """
@@ -19,7 +21,7 @@ from collections.abc import Mapping, Sequence
 
 import numpy as np
 
-from pathrl._checks import check_int, check_positive
+from pathrl._checks import check_int, check_positive, check_real
 from pathrl.bellman import goal_of
 from pathrl.envs.double_integrator import DoubleIntegratorEnv
 
@@ -90,6 +92,30 @@ def summarize_run(evaluations: Sequence[Mapping]) -> dict:
         "n_g2": n_g2,
         "reaches_g2": 2 * n_g2 >= len(goals),
     }
+
+
+def median_difference_interval(scores, baseline, level: float = 0.95, n_resamples: int = 10_000,
+                               seed: int = 0) -> tuple[float, float, float]:
+    """The difference of medians ``median(scores) - median(baseline)`` and its percentile
+    bootstrap interval at ``level``: each method's runs resampled with replacement, independently,
+    ``n_resamples`` times from a generator seeded with ``seed``, so the same scores give the same
+    interval. Figure 3 of the PPS paper compares medians of 11 runs by eye; the interval says
+    whether a win on the median would survive another draw of the runs. An interval that
+    includes 0 does not settle it."""
+    level = check_real("level", level, low=0.0, high=1.0, low_open=True, high_open=True)
+    n_resamples = check_int("n_resamples", n_resamples, low=100)
+    groups = []
+    for name, values in (("scores", scores), ("baseline", baseline)):
+        a = np.asarray(values, dtype=np.float64).ravel()
+        if a.size == 0 or not np.all(np.isfinite(a)):
+            raise ValueError(f"{name} must be a non-empty sequence of finite returns, got {values!r}")
+        groups.append(a)
+    rng = np.random.default_rng(seed)
+    a, b = groups
+    boot = (np.median(a[rng.integers(0, a.size, (n_resamples, a.size))], axis=1)
+            - np.median(b[rng.integers(0, b.size, (n_resamples, b.size))], axis=1))
+    low, high = np.quantile(boot, [(1 - level) / 2, (1 + level) / 2])
+    return float(np.median(a) - np.median(b)), float(low), float(high)
 
 
 def distance_short_of_goal(evaluations: Sequence[Mapping]) -> float | None:

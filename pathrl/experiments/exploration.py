@@ -616,8 +616,13 @@ def check_claims(rows: list[dict]) -> list[dict]:
     - PPS coverage at least the paper's 79.3%;
     - PPS (and each extension) above SAC without exploring starts on median return, and
       reaching G2 in more runs (Figure 3 and the paper's Section 3); "PPS, SB3 nets" also above
-      its control "SAC, SB3 nets" (:data:`BASELINES`).
+      its control "SAC, SB3 nets" (:data:`BASELINES`). A median claim holds when the median is
+      higher, as the paper reads Figure 3; its evidence adds the bootstrap interval of the
+      difference (:func:`~pathrl.analysis.evaluation.median_difference_interval`) when the rows
+      carry their ``scores``.
     """
+    from pathrl.analysis.evaluation import median_difference_interval
+
     cell = {(r["algo"], r["exploring_starts"]): r for r in rows}
     claims = []
     for key, paper in PAPER_COVERAGE.items():
@@ -655,15 +660,14 @@ def check_claims(rows: list[dict]) -> list[dict]:
                 claims.append({"claim": name, "holds": None, "evidence": "no runs"})
                 continue
             ours, theirs = fmt.format(r[key]), fmt.format(base[key])
-            claims.append(
-                {
-                    "claim": name,
-                    "holds": r[key] > base[key],
-                    "evidence": f"{label} {ours} of {r['runs']} runs against {base_label} {theirs} of {base['runs']}"
-                    if key == "runs_reaching_g2"
-                    else f"{label} {ours} (median of {r['runs']} runs) against {base_label} {theirs} (of {base['runs']})",
-                }
-            )
+            if key == "runs_reaching_g2":
+                evidence = f"{label} {ours} of {r['runs']} runs against {base_label} {theirs} of {base['runs']}"
+            else:
+                evidence = f"{label} {ours} (median of {r['runs']} runs) against {base_label} {theirs} (of {base['runs']})"
+                if r.get("scores") and base.get("scores"):
+                    diff, low, high = median_difference_interval(r["scores"], base["scores"])
+                    evidence += f"; difference {diff:+.1f}, 95% bootstrap interval [{low:+.1f}, {high:+.1f}]"
+            claims.append({"claim": name, "holds": r[key] > base[key], "evidence": evidence})
     return claims
 
 
