@@ -144,7 +144,10 @@ print(f"optimal 100-step return from (0, 0): {ceiling:.2f}; sitting at G1 for al
 # episodes end within 0.5 of $G_2$. In the table, "settled by episode" is when a run's learning returns levelled off (the median over
 # its runs, of 1000 training episodes; an agent that has settled at a goal stops exploring), and "short of goal" how far from its
 # goal an evaluation episode ends. Then the paper's claims, checked on these runs (the same table is `results/exploration/claims.md`);
-# where ours differ from the paper's, `results/exploration/NOTES.md` says where and why, with the measurements.
+# where ours differ from the paper's, `results/exploration/NOTES.md` says where and why, with the measurements. A median of a few
+# runs is itself a noisy number, so each median claim also gives the difference of the two medians with a 95% bootstrap interval
+# (`pathrl.analysis.evaluation.median_difference_interval`: resample each method's runs, recompute the difference, many times). When
+# the interval includes 0, another draw of seeds could reverse the claim. Every run, seed by seed: `results/exploration/runs.md`.
 
 # %%
 import pandas as pd
