@@ -777,8 +777,10 @@ def write_outputs(results: dict, out, steps: int, n_seeds: int) -> dict:
     runs = per_run(results)
     _write_csv(out / "runs.csv", runs, list(runs[0]) if runs else ["method", "seed"])
     (out / "runs.md").write_text(_per_seed_markdown(runs))
+    most = max((r["runs"] for r in rows), default=0)  # methods still part-way say how many runs they have
     fig = return_boxplot(
-        {r["method"]: r["scores"] for r in rows}, ceiling=ceiling, path=out / "returns_boxplot.png"
+        {(r["method"] if r["runs"] == most else f"{r['method']}\n({r['runs']} of {most} runs)"): r["scores"] for r in rows},
+        ceiling=ceiling, path=out / "returns_boxplot.png",
     )
     plt.close(fig)
     heatmaps = _occupancy_plots(results, out)
