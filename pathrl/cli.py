@@ -57,8 +57,8 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--quick", action="store_true", help="tiny budgets, for a smoke run")
     r.add_argument("--out", default=None, help="output folder (default results/<experiment>)")
     r.add_argument("--extensions", action="store_true",
-                   help="exploration: also run our PPS extensions (PPS + fine-tuning, PPS with SB3 nets) and the "
-                        "control of the latter (online SAC with SB3 nets)")
+                   help="exploration: also run our PPS extensions (PPS + fine-tuning, PPS with SB3 nets) and their "
+                        "controls (online SAC for twice the steps; online SAC with SB3 nets)")
     r.add_argument("--report-only", action="store_true",
                    help="exploration: run nothing, write the tables and plots of the runs finished so far")
     r.set_defaults(func=_reproduce)

@@ -135,8 +135,11 @@ def test_jobs_one_per_method_and_seed():
     control = make_jobs([0], 500, methods=[("sac_sb3", False)])[0]  # the control of pps_sb3: online SAC, SB3 nets
     assert (control.name, control.fn) == ("sac_sb3-s00", "pathrl.experiments.exploration:run_online")
     assert control.kwargs == dict(algo="sac", exploring_starts=False, seed=0, steps=500, preset="sb3", method="sac_sb3")
+    longer = make_jobs([0], 500, methods=[("sac_2x", False)])[0]  # the control of pps_ft: SAC for twice the steps
+    assert longer.kwargs == dict(algo="sac", exploring_starts=False, seed=0, steps=1000, preset="sb2", method="sac_2x")
     # within a seed the slowest jobs come first
-    assert [j.name for j in make_jobs([0], 500, methods=EXTENSIONS)] == ["pps_sb3-s00", "sac_sb3-s00", "pps_ft-s00"]
+    assert [j.name for j in make_jobs([0], 500, methods=EXTENSIONS)] == [
+        "pps_sb3-s00", "sac_sb3-s00", "sac_2x-s00", "pps_ft-s00"]
     # the arguments of results already on disk must not change, or resuming refuses them
     assert make_jobs([0], 500, methods=[("pps", False)])[0].kwargs == dict(seed=0, steps=500, preset="sb2",
                                                                             finetune_steps=0)
@@ -242,6 +245,8 @@ def test_run_online_ablations():
         run_online("sac", False, 0, 200, noise_sigma=0.2)
     control = run_online("sac", False, 0, 200, preset="sb3", method="sac_sb3")
     assert (control["algo"], control["preset"]) == ("sac_sb3", "sb3")
+    longer = run_online("sac", False, 0, 400, method="sac_2x")
+    assert (longer["algo"], longer["steps"], longer["n_states"], len(longer["episode_returns"])) == ("sac_2x", 400, 400, 4)
     for kw in (dict(preset="sb2"), dict(algo="ddpg")):  # the variant must name its own algo and preset
         with pytest.raises(ValueError, match="method must be None or a variant"):
             run_online(**{"algo": "sac", "preset": "sb3", **kw}, exploring_starts=False, seed=0, steps=200,
@@ -301,12 +306,18 @@ def test_claims_follow_the_numbers():
     by_claim = {c["claim"]: c["holds"] for c in check_claims(rows)}
     assert by_claim["PPS, SB3 nets beats SAC (no exploring starts) on median return"] is True
     assert not any("beats SAC, SB3 nets" in k for k in by_claim)  # no control runs yet
+    assert not any("beats SAC, twice the steps" in k for k in by_claim)  # nor of the fine-tuning control
     rows.append(_row("sac_sb3", False, 12.0, 99.0, 11))
     claims = {c["claim"]: c for c in check_claims(rows)}
     assert claims["PPS, SB3 nets beats SAC, SB3 nets (no exploring starts) on median return"]["holds"] is False
     assert claims["PPS, SB3 nets beats SAC, SB3 nets (no exploring starts) on runs reaching G2"]["holds"] is False  # tie
     assert claims["PPS, SB3 nets beats SAC, SB3 nets (no exploring starts) on median return"]["evidence"] == (
         "PPS, SB3 nets 90.0 (median of 11 runs) against SAC, SB3 nets 99.0 (of 11)")
+    # "PPS + fine-tuning" (2 x steps of env interaction) against SAC for as many steps
+    rows += [_row("pps_ft", False, 86.0, 91.0, 11), _row("sac_2x", False, 14.0, 74.6, 0)]
+    by_claim = {c["claim"]: c["holds"] for c in check_claims(rows)}
+    assert by_claim["PPS + fine-tuning beats SAC, twice the steps (no exploring starts) on median return"] is True
+    assert by_claim["PPS + fine-tuning beats SAC, twice the steps (no exploring starts) on runs reaching G2"] is True
 
 
 def test_each_result_records_the_code_that_made_it(tmp_path):

@@ -187,9 +187,10 @@ else:
 # critic turns it round: it drives into the left wall and ends near the start. Online SAC meets the same errors with fresh data
 # from its own policy. Our two extensions of PPS are in `pathrl reproduce exploration --extensions`: "PPS, SB3 nets" trains
 # the offline critic with SB3's bigger networks and batches, and "PPS + fine-tuning" lets it act and correct itself online
-# afterwards (with $10^5$ more env steps, twice the interaction of the others). "SAC, SB3 nets", online SAC with the same
-# bigger networks, is the control that tells the planner's data from the networks. Their committed runs are in the tables
-# and the claims above, beside the paper's methods; `results/exploration/NOTES.md` has the details.
+# afterwards (with $10^5$ more env steps, twice the interaction of the others). Each has a control: "SAC, SB3 nets", online
+# SAC with the same bigger networks, tells the planner's data from the networks, and "SAC, twice the steps", online SAC for
+# $2 \times 10^5$ env steps, tells it from the longer training. Their committed runs are in the tables and the claims above,
+# beside the paper's methods; `results/exploration/NOTES.md` has the details.
 #
 # ## 6. A small version, run live
 #

@@ -14,7 +14,10 @@ Reinforcement Learning?"): Table 2 (coverage) and Figure 3 (returns), from one r
   ``steps`` more of online SAC) and "PPS, SB3 nets" (``"pps_sb3"``: PPS with SAC at SB3's default
   settings, [256, 256] networks and batch 256, for the same number of gradient steps), with its
   control "SAC, SB3 nets" (``"sac_sb3"``: online SAC at those settings, no exploring starts), which
-  tells the planner's data from the bigger networks. Add them to a finished reproduction with
+  tells the planner's data from the bigger networks. "PPS + fine-tuning" interacts with the env
+  for ``steps`` after the tree's ``steps``, so its control is "SAC, twice the steps"
+  (``"sac_2x"``: online SAC at the paper's settings for ``2 * steps``), which tells the planner's
+  data from the longer training. Add them to a finished reproduction with
   ``reproduce(methods=METHODS + EXTENSIONS)`` into the same folder.
 
 Each run's score (Figure 3) is the mean return of 10 deterministic evaluation episodes from
@@ -66,13 +69,14 @@ METHODS = [
     ("sac", True),
 ]
 ONLINE = ("ppo", "ddpg", "sac")
-#: Our extensions of PPS, and the control of "PPS, SB3 nets" (module docstring).
-EXTENSIONS = [("pps_ft", False), ("pps_sb3", False), ("sac_sb3", False)]
+#: Our extensions of PPS, and their controls (module docstring).
+EXTENSIONS = [("pps_ft", False), ("pps_sb3", False), ("sac_sb3", False), ("sac_2x", False)]
 PPS_METHODS = ("pps", "pps_ft", "pps_sb3")
-#: Online methods at another preset than the paper's: method -> (algo, preset).
-ONLINE_VARIANTS = {"sac_sb3": ("sac", "sb3")}
+#: Online methods at other settings than the paper's: method -> (algo, preset, env steps as a
+#: multiple of the reproduction's ``steps``).
+ONLINE_VARIANTS = {"sac_sb3": ("sac", "sb3", 1), "sac_2x": ("sac", "sb2", 2)}
 #: Figure 3's comparisons: (method, the SAC it must beat, without exploring starts).
-BASELINES = [("pps", "sac"), ("pps_ft", "sac"), ("pps_sb3", "sac"), ("pps_sb3", "sac_sb3")]
+BASELINES = [("pps", "sac"), ("pps_ft", "sac"), ("pps_ft", "sac_2x"), ("pps_sb3", "sac"), ("pps_sb3", "sac_sb3")]
 _ALL = METHODS + EXTENSIONS
 
 #: Evaluation protocol of Figure 3.
@@ -89,6 +93,7 @@ def method_label(algo: str, exploring_starts: bool = False) -> str:
         "ddpg": "DDPG",
         "sac": "SAC",
         "sac_sb3": "SAC, SB3 nets",
+        "sac_2x": "SAC, twice the steps",
         "pps": "PPS",
         "pps_ft": "PPS + fine-tuning",
         "pps_sb3": "PPS, SB3 nets",
@@ -148,7 +153,8 @@ def run_online(
     action noise (the SB2 preset has none), and ``timeout_as_terminal`` trains on SB2's view of
     a time-limit end as a terminal state (:class:`~pathrl.rl.agents.TimeoutAsTerminal`).
     ``method`` names the result's method in the tables: ``algo`` by default, or a key of
-    :data:`ONLINE_VARIANTS` that matches ``algo`` and ``preset`` (``"sac_sb3"``).
+    :data:`ONLINE_VARIANTS` that matches ``algo`` and ``preset`` (``"sac_sb3"``, ``"sac_2x"``; the
+    caller gives ``steps`` already multiplied, as :func:`make_jobs` does).
     """
     import gymnasium as gym
 
@@ -158,7 +164,7 @@ def run_online(
 
     if algo not in ONLINE:
         raise ValueError(f"algo must be one of {ONLINE}, got {algo!r}")
-    if method is not None and ONLINE_VARIANTS.get(method) != (algo, preset):
+    if method is not None and ONLINE_VARIANTS.get(method, ())[:2] != (algo, preset):
         raise ValueError(
             f"method must be None or a variant of algo={algo!r} at preset={preset!r} "
             f"(one of {ONLINE_VARIANTS}), got {method!r}"
@@ -289,7 +295,7 @@ def make_jobs(seeds, steps: int, methods=None, preset: str = "sb2") -> list[Job]
     for algo, es in methods:
         if algo not in ONLINE + PPS_METHODS + tuple(ONLINE_VARIANTS) or (algo not in ONLINE and es):
             raise ValueError(f"unknown method {(algo, es)!r}; choose from {_ALL}")
-    order = {"sac_sb3": 0, "pps_sb3": 0, "sac": 1, "pps_ft": 1, "pps": 2, "ddpg": 3, "ppo": 4}
+    order = {"sac_sb3": 0, "pps_sb3": 0, "sac_2x": 1, "sac": 2, "pps_ft": 2, "pps": 3, "ddpg": 4, "ppo": 5}
     methods.sort(key=lambda m: (order[m[0]], m[1]))
     jobs = []
     for seed in seeds:
@@ -298,8 +304,9 @@ def make_jobs(seeds, steps: int, methods=None, preset: str = "sb2") -> list[Job]
                 kw = dict(algo=algo, exploring_starts=es, seed=seed, steps=steps, preset=preset)
                 fn = "pathrl.experiments.exploration:run_online"
             elif algo in ONLINE_VARIANTS:
-                base, variant_preset = ONLINE_VARIANTS[algo]
-                kw = dict(algo=base, exploring_starts=es, seed=seed, steps=steps, preset=variant_preset, method=algo)
+                base, variant_preset, factor = ONLINE_VARIANTS[algo]
+                kw = dict(algo=base, exploring_starts=es, seed=seed, steps=factor * steps, preset=variant_preset,
+                          method=algo)
                 fn = "pathrl.experiments.exploration:run_online"
             else:
                 kw = dict(
@@ -582,7 +589,8 @@ def _returns_markdown(rows: list[dict], ceiling: float) -> str:
         f"Evaluation returns (Figure 3 of the PPS paper); optimal 100-step return from (0, 0): {ceiling:.1f}.",
         "A run reaches G2 when at least half of its evaluation episodes end within 0.5 of G2.",
         "Settled by: the median training episode by which the runs' learning returns reached 80% of their",
-        "final level (`pathrl.analysis.evaluation.settling_episode`; online methods, 1000 episodes in all).",
+        "final level (`pathrl.analysis.evaluation.settling_episode`; online runs only, 100 env steps an",
+        "episode; for PPS + fine-tuning, an episode of its online part).",
         "Short of goal: the median over runs of how far from its goal an evaluation episode ends, of those",
         "ending at a goal (`pathrl.analysis.evaluation.distance_short_of_goal`).",
         "",
