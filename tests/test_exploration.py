@@ -414,6 +414,19 @@ def test_report_only_writes_the_finished_runs_and_runs_nothing(tmp_path):
     assert "| seed | PPO |" in runs_md and "| 0 | " in runs_md and "| 1 | " not in runs_md
 
 
+def test_summary_gives_the_spread_of_a_runs_evaluations():
+    from pathrl.experiments.exploration import summarize
+
+    def run(seed, returns):
+        return {"algo": "pps", "exploring_starts": False, "seed": seed, "score": float(np.mean(returns)),
+                "returns": returns, "goals": ["G2"] * len(returns), "n_g1": 0, "n_g2": len(returns),
+                "reaches_g2": True, "coverage": 86.0, "seconds_per_step": 0.005}
+
+    rows = summarize({"a": run(0, [50.0, 70.0]), "b": run(1, [60.0, 60.0]), "c": run(2, [40.0, 80.0])})
+    assert rows[0]["evaluation_sd_median"] == pytest.approx(10.0)  # sds 10, 0 and 20
+    assert summarize({"a": run(0, [50.0])})[0]["evaluation_sd_median"] is None
+
+
 def test_per_run_table_says_where_each_seed_ends():
     from pathrl.experiments.exploration import _per_seed_markdown, per_run
 

@@ -461,6 +461,8 @@ def summarize(results: dict) -> list[dict]:
         settled = [settling_episode(r["episode_returns"]) for r in runs if len(r.get("episode_returns", ()))]
         settled = [e for e in settled if e is not None]
         short = [d for d in (distance_short_of_goal(r.get("evaluations", ())) for r in runs) if d is not None]
+        # how much a run's score depends on where its training stopped: the spread of its 10 evaluations
+        spread = [float(np.std(r["returns"])) for r in runs if len(r.get("returns", ())) > 1]
         rows.append(
             {
                 "method": method_label(*key),
@@ -483,6 +485,7 @@ def summarize(results: dict) -> list[dict]:
                 "episodes": int(sum(len(r["goals"]) for r in runs)),
                 "settling_episode_median": float(np.median(settled)) if settled else None,
                 "short_of_goal_median": float(np.median(short)) if short else None,
+                "evaluation_sd_median": float(np.median(spread)) if spread else None,
                 "seconds_per_step": float(np.mean([r["seconds_per_step"] for r in runs])),
                 "job_seconds": float(sum(r.get("wall_seconds", 0.0) for r in runs)),
                 "scores": scores.tolist(),
@@ -593,10 +596,12 @@ def _returns_markdown(rows: list[dict], ceiling: float) -> str:
         "episode; for PPS + fine-tuning, an episode of its online part).",
         "Short of goal: the median over runs of how far from its goal an evaluation episode ends, of those",
         "ending at a goal (`pathrl.analysis.evaluation.distance_short_of_goal`).",
+        "Sd within a run: the median over runs of the standard deviation of a run's 10 evaluation returns,",
+        "taken 10 episodes (PPS: checkpoints) apart; how much a score depends on where training stopped.",
         "",
         "| method | runs | median | mean | min | max | runs reaching G2 | episodes at G2 | episodes at G1"
-        " | settled by | short of goal |",
-        "|---|---|---|---|---|---|---|---|---|---|---|",
+        " | settled by | short of goal | sd within a run |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
 
     def fmt(value, spec):
@@ -607,7 +612,7 @@ def _returns_markdown(rows: list[dict], ceiling: float) -> str:
             f"| {r['method']} | {r['runs']} | {r['return_median']:.1f} | {r['return_mean']:.1f} | {r['return_min']:.1f}"
             f" | {r['return_max']:.1f} | {r['runs_reaching_g2']}/{r['runs']} | {r['episodes_at_g2']}/{r['episodes']}"
             f" | {r['episodes_at_g1']}/{r['episodes']} | {fmt(r.get('settling_episode_median'), '.0f')}"
-            f" | {fmt(r.get('short_of_goal_median'), '.3f')} |"
+            f" | {fmt(r.get('short_of_goal_median'), '.3f')} | {fmt(r.get('evaluation_sd_median'), '.1f')} |"
         )
     return "\n".join(lines) + "\n"
 
@@ -774,6 +779,7 @@ def write_outputs(results: dict, out, steps: int, n_seeds: int) -> dict:
         "episodes",
         "settling_episode_median",
         "short_of_goal_median",
+        "evaluation_sd_median",
         "seconds_per_step",
     ]
     _write_csv(out / "coverage.csv", rows, cov_fields)

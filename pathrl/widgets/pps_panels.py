@@ -203,8 +203,9 @@ def returns_table(comp: Comparison, ceiling: float | None = None):
     """Figure 3's numbers per method (a pandas DataFrame): runs, median / mean / min / max of the
     run scores, runs reaching G2 ("k/n"), the median training episode by which the online runs
     settled (:func:`pathrl.analysis.evaluation.settling_episode`), how far short of their goal the
-    evaluation episodes end (:func:`pathrl.analysis.evaluation.distance_short_of_goal`), and the
-    median's share of the ``ceiling``."""
+    evaluation episodes end (:func:`pathrl.analysis.evaluation.distance_short_of_goal`), the median
+    spread of a run's 10 evaluation returns ("sd within a run"), and the median's share of the
+    ``ceiling``."""
     import pandas as pd
 
     rows = []
@@ -214,11 +215,13 @@ def returns_table(comp: Comparison, ceiling: float | None = None):
                "max": round(r["return_max"], 1), "runs reaching G2": f"{r['runs_reaching_g2']}/{r['runs']}",
                "settled by episode": "-" if r.get("settling_episode_median") is None
                else f"{r['settling_episode_median']:.0f}",
-               "short of goal": "-" if r.get("short_of_goal_median") is None else f"{r['short_of_goal_median']:.3f}"}
+               "short of goal": "-" if r.get("short_of_goal_median") is None else f"{r['short_of_goal_median']:.3f}",
+               "sd within a run": "-" if r.get("evaluation_sd_median") is None else f"{r['evaluation_sd_median']:.1f}"}
         if ceiling is not None:
             row["median / optimum"] = f"{100 * r['return_median'] / ceiling:.0f}%"
         rows.append(row)
-    columns = ["method", "runs", "median", "mean", "min", "max", "runs reaching G2", "settled by episode", "short of goal"]
+    columns = ["method", "runs", "median", "mean", "min", "max", "runs reaching G2", "settled by episode", "short of goal",
+               "sd within a run"]
     return pd.DataFrame(rows, columns=columns + (["median / optimum"] if ceiling is not None else []))
 
 
