@@ -142,8 +142,9 @@ print(f"optimal 100-step return from (0, 0): {ceiling:.2f}; sitting at G1 for al
 # %% [markdown]
 # The box plots of the run scores with the ceiling, and where each run ends: a run "reaches G2" when at least half of its evaluation
 # episodes end within 0.5 of $G_2$. In the table, "settled by episode" is when a run's learning returns levelled off (the median over
-# its runs, of 1000 training episodes; an agent that has settled at a goal stops exploring), and "short of goal" how far from its
-# goal an evaluation episode ends. Then the paper's claims, checked on these runs (the same table is `results/exploration/claims.md`);
+# its runs; a run of $10^5$ env steps has 1000 training episodes; an agent that has settled at a goal stops exploring), "short of goal" how far from its
+# goal an evaluation episode ends, and "sd within a run" how much a run's 10 evaluation returns differ from each other, that is how
+# much its score depends on where its training stopped. Then the paper's claims, checked on these runs (the same table is `results/exploration/claims.md`);
 # where ours differ from the paper's, `results/exploration/NOTES.md` says where and why, with the measurements. A median of a few
 # runs is itself a noisy number, so each median claim also gives the difference of the two medians with a 95% bootstrap interval
 # (`pathrl.analysis.evaluation.median_difference_interval`: resample each method's runs, recompute the difference, many times). When
