@@ -442,11 +442,11 @@ def test_per_run_table_says_where_each_seed_ends():
                "sac-s01": None}
     rows = per_run(results)
     assert [(r["method"], r["seed"], r["ends_at"]) for r in rows] == [
-        ("SAC", 0, "G1"), ("PPS", 0, "-"), ("PPS", 1, "G2")]
+        ("SAC", 0, "G1"), ("PPS", 0, "neither"), ("PPS", 1, "G2")]
     assert rows[0]["wall_minutes"] == 2.0 and rows[0]["commit"] == "a" * 10 and rows[0]["short_of_goal"] is None
     table = _per_seed_markdown(rows)
     assert "| seed | SAC | PPS |" in table
-    assert "| 0 | 74.5 (G1) | 3.7 (-) |" in table and "| 1 |  | 60.0 (G2) |" in table
+    assert "| 0 | 74.5 (G1) | 3.7 (neither) |" in table and "| 1 |  | 60.0 (G2) |" in table
 
 
 def test_cli_exploration_only_flags_refused_for_path_following():

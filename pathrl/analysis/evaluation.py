@@ -8,7 +8,8 @@ of the training process, equally spaced 10 learning episodes apart."
 - :func:`evaluation_schedule` picks the training episodes after which to evaluate.
 - :func:`evaluate_episode` runs one deterministic episode from (0, 0) and says which goal it ends
   at (:func:`goal_reached`): G1 (the local optimum), G2 (the global one) or neither.
-- :func:`summarize_run` turns a run's evaluations into its score (the mean return).
+- :func:`summarize_run` turns a run's evaluations into its score (the mean return), and
+  :func:`run_outcome` says where the run ends up.
 - :func:`median_difference_interval`: how sure a "beats on median return" claim is, from the
   11 scores per method, by a seeded bootstrap.
 - :func:`return_boxplot` draws Figure 3 with a ceiling line: the optimal 100-step return from
@@ -92,6 +93,14 @@ def summarize_run(evaluations: Sequence[Mapping]) -> dict:
         "n_g2": n_g2,
         "reaches_g2": 2 * n_g2 >= len(goals),
     }
+
+
+def run_outcome(result: Mapping) -> str:
+    """Where a run ends up, from :func:`summarize_run`'s fields: "G2" (it reaches G2: at least half
+    of its evaluation episodes end there), else "G1" (at least half end at G1), else "neither"."""
+    if result["reaches_g2"]:
+        return "G2"
+    return "G1" if 2 * result["n_g1"] >= len(result["goals"]) else "neither"
 
 
 def median_difference_interval(scores, baseline, level: float = 0.95, n_resamples: int = 10_000,

@@ -496,25 +496,23 @@ def summarize(results: dict) -> list[dict]:
 
 def per_run(results: dict) -> list[dict]:
     """One row per finished run, in the order of :func:`summarize` and then by seed: its score
-    (Figure 3), coverage (Table 2), where it ends (``"G2"`` or ``"G1"`` when at least half of its
-    evaluation episodes end there, else ``"-"``), how far short of that goal, and its wall time
-    and commit. The per-seed view behind the medians, so paired seeds can be compared."""
-    from pathrl.analysis.evaluation import distance_short_of_goal
+    (Figure 3), coverage (Table 2), where it ends (:func:`~pathrl.analysis.evaluation.run_outcome`),
+    how far short of that goal, and its wall time and commit. The per-seed view behind the
+    medians, so paired seeds can be compared."""
+    from pathrl.analysis.evaluation import distance_short_of_goal, run_outcome
 
     order = {m: i for i, m in enumerate(_ALL)}
     runs = sorted((r for r in results.values() if r is not None),
                   key=lambda r: (order.get((r["algo"], bool(r["exploring_starts"])), 99), r["seed"]))
     rows = []
     for r in runs:
-        half = len(r["goals"]) / 2
-        ends = "G2" if r["reaches_g2"] else "G1" if r["n_g1"] >= half else "-"
         rows.append({
             "method": method_label(r["algo"], bool(r["exploring_starts"])),
             "algo": r["algo"],
             "exploring_starts": bool(r["exploring_starts"]),
             "seed": int(r["seed"]),
             "score": float(r["score"]),
-            "ends_at": ends,
+            "ends_at": run_outcome(r),
             "coverage": float(r["coverage"]),
             "short_of_goal": distance_short_of_goal(r.get("evaluations", ())),
             "wall_minutes": float(r.get("wall_seconds", 0.0)) / 60,
@@ -530,7 +528,7 @@ def _per_seed_markdown(runs: list[dict]) -> str:
     cell = {(r["method"], r["seed"]): f"{r['score']:.1f} ({r['ends_at']})" for r in runs}
     lines = [
         "Each run's score (Figure 3: the mean return of its 10 evaluation episodes) and where it ends",
-        "(G2 or G1 when at least half of its evaluation episodes end there). The CSV `runs.csv` adds",
+        "(G2 or G1 when at least half of its evaluation episodes end there, else neither). `runs.csv` adds",
         "coverage, the distance short of the goal, wall time and commit.",
         "",
         "| seed | " + " | ".join(methods) + " |",

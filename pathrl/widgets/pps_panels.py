@@ -25,7 +25,7 @@ from matplotlib.ticker import MaxNLocator
 
 from pathrl._checks import check_int
 from pathrl.analysis.coverage import coverage, n_bins
-from pathrl.analysis.evaluation import return_boxplot
+from pathrl.analysis.evaluation import return_boxplot, run_outcome
 from pathrl.analysis.plots import plot_occupancy, plot_tree
 from pathrl.experiments.exploration import METHODS, PAPER_COVERAGE, _grid_points, check_claims, method_label
 from pathrl.experiments.exploration_runs import Comparison
@@ -191,14 +191,6 @@ def coverage_table(comp: Comparison):
     return pd.DataFrame.from_dict(table, orient="index", columns=[method_label(a) for a in cols])
 
 
-def _outcome(result: dict) -> str:
-    """Where a run ends up: "G2" (at least half its evaluation episodes end at G2), else "G1" (at
-    least half end at G1), else "neither"."""
-    if result["reaches_g2"]:
-        return "G2"
-    return "G1" if 2 * result["n_g1"] >= len(result["goals"]) else "neither"
-
-
 def returns_table(comp: Comparison, ceiling: float | None = None):
     """Figure 3's numbers per method (a pandas DataFrame): runs, median / mean / min / max of the
     run scores, runs reaching G2 ("k/n"), the median training episode by which the online runs
@@ -274,7 +266,8 @@ def occupancy_figure(comp: Comparison, ncols: int = 4) -> Figure:
 def returns_figure(comp: Comparison, ceiling: float | None = None) -> Figure:
     """Figure 3 of the PPS paper: the box plot of each method's run scores with the ``ceiling``
     (the optimal 100-step return, :func:`pathrl.bellman.optimal_return`) as a dashed line; beside
-    it, how many runs of each method end at G2, at G1 or at neither (:func:`_outcome`)."""
+    it, how many runs of each method end at G2, at G1 or at neither
+    (:func:`pathrl.analysis.evaluation.run_outcome`)."""
     fig = Figure(figsize=(12, 4.2))  # return_boxplot calls tight_layout: no other layout engine
     if not comp.rows:
         return _empty(fig, comp)
@@ -285,7 +278,7 @@ def returns_figure(comp: Comparison, ceiling: float | None = None) -> Figure:
     labels = [r["method"] for r in comp.rows]
     by_method: dict[str, list[str]] = {name: [] for name in labels}
     for r in comp.results.values():
-        by_method[method_label(r["algo"], bool(r["exploring_starts"]))].append(_outcome(r))
+        by_method[method_label(r["algo"], bool(r["exploring_starts"]))].append(run_outcome(r))
     left = np.zeros(len(labels))
     for outcome, color in (("G2", "tab:green"), ("G1", "tab:orange"), ("neither", "0.75")):
         counts = np.array([by_method[name].count(outcome) for name in labels])
