@@ -445,22 +445,20 @@ def _append_session(out: Path, session: dict) -> None:
 def summarize(results: dict) -> list[dict]:
     """One row per method: coverage and Figure 3 statistics over its finished runs, and the
     median training episode by which its online runs settled (:func:`settling_episode`)."""
-    from pathrl.analysis.evaluation import distance_short_of_goal, settling_episode
+    from itertools import groupby
 
-    by_method: dict[tuple, list[dict]] = {}
-    for r in results.values():
-        if r is not None:
-            by_method.setdefault((r["algo"], bool(r["exploring_starts"])), []).append(r)
-    order = {m: i for i, m in enumerate(_ALL)}
+    from pathrl.analysis.evaluation import settling_episode
+
+    ordered = _ordered_runs(results)
     rows = []
-    for key in sorted(by_method, key=lambda k: order.get(k, 99)):
-        runs = sorted(by_method[key], key=lambda r: r["seed"])
+    for key, pairs in groupby(zip(ordered, _run_rows(ordered)), key=lambda p: _method_key(p[0])):
+        runs, run_rows = map(list, zip(*pairs))
         cov = np.array([r["coverage"] for r in runs])
         scores = np.array([r["score"] for r in runs])
         paper = PAPER_COVERAGE.get(key)
         settled = [settling_episode(r["episode_returns"]) for r in runs if len(r.get("episode_returns", ()))]
         settled = [e for e in settled if e is not None]
-        short = [d for d in (distance_short_of_goal(r.get("evaluations", ())) for r in runs) if d is not None]
+        short = [row["short_of_goal"] for row in run_rows if row["short_of_goal"] is not None]
         # how much a run's score depends on where its training stopped: the spread of its 10 evaluations
         spread = [float(np.std(r["returns"])) for r in runs if len(r.get("returns", ())) > 1]
         rows.append(
@@ -499,11 +497,23 @@ def per_run(results: dict) -> list[dict]:
     (Figure 3), coverage (Table 2), where it ends (:func:`~pathrl.analysis.evaluation.run_outcome`),
     how far short of that goal, and its wall time and commit. The per-seed view behind the
     medians, so paired seeds can be compared."""
+    return _run_rows(_ordered_runs(results))
+
+
+def _method_key(result: dict) -> tuple:
+    return result["algo"], bool(result["exploring_starts"])
+
+
+def _ordered_runs(results: dict) -> list[dict]:
+    """The finished runs in method order (``_ALL``), then by seed: the order of every table."""
+    order = {m: i for i, m in enumerate(_ALL)}
+    return sorted((r for r in results.values() if r is not None),
+                  key=lambda r: (order.get(_method_key(r), 99), _method_key(r), r["seed"]))
+
+
+def _run_rows(runs: list[dict]) -> list[dict]:
     from pathrl.analysis.evaluation import distance_short_of_goal, run_outcome
 
-    order = {m: i for i, m in enumerate(_ALL)}
-    runs = sorted((r for r in results.values() if r is not None),
-                  key=lambda r: (order.get((r["algo"], bool(r["exploring_starts"])), 99), r["seed"]))
     rows = []
     for r in runs:
         rows.append({
