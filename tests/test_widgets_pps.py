@@ -109,6 +109,13 @@ def test_load_comparison_reads_finished_runs(folder):
     assert "4 runs finished (3 planned when its tables were last written" in er.load_comparison(folder, 3).status()
 
 
+def test_comparison_names_its_folder_without_this_machines_path(folder, monkeypatch):
+    assert er.load_comparison(folder).folder == str(folder)  # outside the repository: as given
+    assert er.load_comparison().folder == "results/exploration"  # the committed reproduction
+    monkeypatch.chdir(er.RESULTS_DIR)  # inside it, from any working directory
+    assert er.load_comparison(".").folder == "results/exploration"
+
+
 def test_load_comparison_of_a_missing_folder(tmp_path):
     comp = er.load_comparison(tmp_path / "nothing")
     assert comp.results == {} and comp.rows == [] and comp.planned is None
@@ -140,8 +147,8 @@ def test_tables_figures_and_verdict(folder):
     widths = {(c.get_label(), k): p.get_width() for c in bars.containers for k, p in enumerate(c.patches)}
     labels = [t.get_text() for t in bars.get_yticklabels()]
     pps, sac = labels.index(method_label("pps")), labels.index("SAC")
-    assert widths[("runs ending at G2", pps)] == 1 and widths[("runs ending at G1", pps)] == 1
-    assert widths[("runs ending at G1", sac)] == 1 and widths[("runs ending at G2", sac)] == 0
+    assert widths[("G2", pps)] == 1 and widths[("G1", pps)] == 1
+    assert widths[("G1", sac)] == 1 and widths[("G2", sac)] == 0
     assert any("114.0" in t.get_text() for t in fig.axes[0].get_legend().get_texts())
     text = pp.verdict(comp)
     assert "PPS 78.1%" in text and "18.8% (SAC)" in text and "62.5% (SAC + ES)" in text

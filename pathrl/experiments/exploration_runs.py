@@ -30,7 +30,8 @@ class Comparison:
     """The finished runs of an exploration reproduction found in ``folder``: ``results`` maps each
     job name (e.g. ``"sac-es-s03"``) to its result, ``rows`` is
     :func:`pathrl.experiments.exploration.summarize` of them (one row per method, in Table 2's
-    order), ``planned`` the number of runs the reproduction plans (``None`` if unknown)."""
+    order), ``planned`` the number of runs the reproduction plans (``None`` if unknown). ``folder``
+    names where they are, relative to the repository when inside it."""
 
     folder: str
     results: dict
@@ -95,7 +96,17 @@ def load_comparison(folder=None, planned: int | None = None) -> Comparison:
                 results[path.stem] = result
     if planned is None:
         planned = _planned(folder)
-    return Comparison(str(folder), results, planned)
+    return Comparison(_shown(folder), results, planned)
+
+
+def _shown(folder: Path) -> str:
+    """``folder`` as a reader should see it: relative to the repository (``results/exploration``)
+    when it is inside it, so tables and figure titles do not carry one machine's absolute path."""
+    root = RESULTS_DIR.parents[1]
+    try:
+        return str(folder.resolve().relative_to(root))
+    except ValueError:
+        return str(folder)
 
 
 def run_live(seeds: int = 1, steps: int = 300, methods=None, progress: bool = True) -> Comparison:

@@ -268,13 +268,15 @@ def returns_figure(comp: Comparison, ceiling: float | None = None) -> Figure:
     (the optimal 100-step return, :func:`pathrl.bellman.optimal_return`) as a dashed line; beside
     it, how many runs of each method end at G2, at G1 or at neither
     (:func:`pathrl.analysis.evaluation.run_outcome`)."""
-    fig = Figure(figsize=(12, 4.2))  # return_boxplot calls tight_layout: no other layout engine
+    fig = Figure(figsize=(12, 4.6))  # return_boxplot calls tight_layout: no other layout engine
     if not comp.rows:
         return _empty(fig, comp)
     ax1, ax2 = fig.subplots(1, 2, width_ratios=(1.6, 1))
     return_boxplot({r["method"]: r["scores"] for r in comp.rows}, ceiling=ceiling, ax=ax1,
                    title=f"evaluation returns, {comp.folder}")
     ax1.legend(loc="upper right", fontsize=8)  # above the boxes, which sit low when runs miss G2
+    for label in ax1.get_xticklabels():  # 10+ methods in a half-width panel: slanted, end at their tick
+        label.set(rotation=30, ha="right", rotation_mode="anchor", fontsize=9)
     labels = [r["method"] for r in comp.rows]
     by_method: dict[str, list[str]] = {name: [] for name in labels}
     for r in comp.results.values():
@@ -282,13 +284,14 @@ def returns_figure(comp: Comparison, ceiling: float | None = None) -> Figure:
     left = np.zeros(len(labels))
     for outcome, color in (("G2", "tab:green"), ("G1", "tab:orange"), ("neither", "0.75")):
         counts = np.array([by_method[name].count(outcome) for name in labels])
-        ax2.barh(labels, counts, left=left, color=color, label=f"runs ending at {outcome}")
+        ax2.barh(labels, counts, left=left, color=color, label=outcome)
         left += counts
     ax2.invert_yaxis()
     ax2.xaxis.set_major_locator(MaxNLocator(integer=True))
-    ax2.set(xlabel="runs", title="where the runs end (majority of their evaluation episodes)")
+    ax2.set(xlabel="runs", title="where the runs end\n(where most of their evaluation episodes end)")
     ax2.title.set_fontsize(10)
-    ax2.legend(fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.14), ncol=3)
+    ax2.legend(fontsize=8, title="runs ending at", title_fontsize=8, loc="upper center",
+               bbox_to_anchor=(0.5, -0.14), ncol=3)
     fig.tight_layout()
     return fig
 
