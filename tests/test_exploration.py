@@ -420,10 +420,13 @@ def test_summary_gives_the_spread_of_a_runs_evaluations():
     def run(seed, returns):
         return {"algo": "pps", "exploring_starts": False, "seed": seed, "score": float(np.mean(returns)),
                 "returns": returns, "goals": ["G2"] * len(returns), "n_g1": 0, "n_g2": len(returns),
-                "reaches_g2": True, "coverage": 86.0, "seconds_per_step": 0.005}
+                "reaches_g2": True, "coverage": 86.0, "seconds_per_step": 0.005, "steps": 1000}
 
     rows = summarize({"a": run(0, [50.0, 70.0]), "b": run(1, [60.0, 60.0]), "c": run(2, [40.0, 80.0])})
     assert rows[0]["evaluation_sd_median"] == pytest.approx(10.0)  # sds 10, 0 and 20
+    assert rows[0]["env_steps"] == 1000
+    tuned = dict(run(0, [50.0]), algo="pps_ft", finetune_steps=1000)  # fine-tuning interacts as much again
+    assert summarize({"t": tuned})[0]["env_steps"] == 2000
     assert summarize({"a": run(0, [50.0])})[0]["evaluation_sd_median"] is None
 
 

@@ -467,6 +467,8 @@ def summarize(results: dict) -> list[dict]:
                 "algo": key[0],
                 "exploring_starts": key[1],
                 "runs": len(runs),
+                # env interaction per run: the planner's steps (or online SAC's) plus any fine-tuning
+                "env_steps": int(max(r["steps"] + (r.get("finetune_steps") or 0) for r in runs)),
                 "coverage_mean": float(cov.mean()),
                 "coverage_std": float(cov.std(ddof=1)) if len(cov) > 1 else 0.0,
                 "coverage_min": float(cov.min()),
@@ -834,6 +836,8 @@ def _readme(summary: dict, heatmaps: list[str], notes: bool = False) -> str:
     rows, sessions = summary["rows"], summary["sessions"]
     notes = "\nWhere and why our numbers differ from the paper's: `NOTES.md`.\n" if notes else ""
     commands = sorted({s["command"] for s in sessions}) or ["pathrl reproduce exploration"]
+    longer = [r for r in rows if r.get("env_steps", summary["steps"]) != summary["steps"]]
+    longer = " (" + "; ".join(f"{r['method']}: {r['env_steps']}" for r in longer) + ")" if longer else ""
     per_method = "\n".join(
         f"| {r['method']} | {r['runs']} | {r['seconds_per_step'] * 1e3:.2f} | {r['job_seconds'] / 60:.1f} |"
         for r in rows
@@ -847,7 +851,7 @@ Made by:
 ```
 
 (rerun the same command to resume; finished runs are skipped). Settings: {summary["seeds"]} seeds,
-{summary["steps"]} env steps per run, Stable Baselines 2 defaults (`pathrl/rl/agents.py`), 100-step episodes.
+{summary["steps"]} env steps per run{longer}, Stable Baselines 2 defaults (`pathrl/rl/agents.py`), 100-step episodes.
 Jobs finished: {summary["finished_jobs"]} of {summary["total_jobs"]}.
 
 Machine: {_machine()}.
