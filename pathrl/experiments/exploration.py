@@ -503,6 +503,7 @@ def per_run(results: dict) -> list[dict]:
 
 
 def _method_key(result: dict) -> tuple:
+    """A run's method: (algo, exploring starts), the key of :func:`method_label` and of the tables."""
     return result["algo"], bool(result["exploring_starts"])
 
 
@@ -519,7 +520,7 @@ def _run_rows(runs: list[dict]) -> list[dict]:
     rows = []
     for r in runs:
         rows.append({
-            "method": method_label(r["algo"], bool(r["exploring_starts"])),
+            "method": method_label(*_method_key(r)),
             "algo": r["algo"],
             "exploring_starts": bool(r["exploring_starts"]),
             "seed": int(r["seed"]),
@@ -720,7 +721,7 @@ def _occupancy_plots(results: dict, out: Path) -> list[str]:
     grids: dict[tuple, list[np.ndarray]] = {}
     for r in results.values():
         if r is not None:
-            grids.setdefault((r["algo"], bool(r["exploring_starts"])), []).append(r)
+            grids.setdefault(_method_key(r), []).append(r)
     files = []
     for (algo, es), runs in grids.items():
         label = method_label(algo, es)
@@ -836,7 +837,7 @@ def _readme(summary: dict, heatmaps: list[str], notes: bool = False) -> str:
     rows, sessions = summary["rows"], summary["sessions"]
     notes = "\nWhere and why our numbers differ from the paper's: `NOTES.md`.\n" if notes else ""
     commands = sorted({s["command"] for s in sessions}) or ["pathrl reproduce exploration"]
-    longer = [r for r in rows if r.get("env_steps", summary["steps"]) != summary["steps"]]
+    longer = [r for r in rows if r["env_steps"] != summary["steps"]]
     longer = " (" + "; ".join(f"{r['method']}: {r['env_steps']}" for r in longer) + ")" if longer else ""
     per_method = "\n".join(
         f"| {r['method']} | {r['runs']} | {r['seconds_per_step'] * 1e3:.2f} | {r['job_seconds'] / 60:.1f} |"
