@@ -48,8 +48,9 @@ def _reproduce(args) -> int:
     if args.experiment != "exploration" and (args.extensions or (args.report_only and args.ablation is None)):
         return _fail("reproduce", "--extensions and --report-only are for the exploration experiment "
                                   "(--report-only also for --ablation)")
-    if args.experiment != "exploration" and (args.backend or args.dask or args.scheduler):
-        return _fail("reproduce", "--backend, --dask and --scheduler are for the exploration experiment")
+    if args.experiment != "exploration" and (args.backend or args.dask or args.scheduler or args.round1_settings):
+        return _fail("reproduce", "--backend, --dask, --scheduler and --round1-settings are for the exploration "
+                                  "experiment")
     if args.ablation is not None:
         if args.experiment != "exploration" and args.steps is not None:
             return _fail("reproduce", "--steps is not an option of --ablation (its budget is the paper's)")
@@ -68,7 +69,7 @@ def _reproduce(args) -> int:
         methods = METHODS + EXTENSIONS if args.extensions else None
         reproduce(seeds=args.seeds, steps=args.steps, jobs=args.jobs, quick=args.quick, out=args.out,
                   methods=methods, report_only=args.report_only, backend=args.backend,
-                  scheduler="local" if args.dask else args.scheduler)
+                  scheduler="local" if args.dask else args.scheduler, sb2_settings=not args.round1_settings)
     elif args.ablation is not None:
         from pathrl.experiments.path_following_ablations import reproduce as ablation
 
@@ -164,6 +165,9 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--backend", choices=["sb3", "sbx"], default=None,
                    help="exploration: run every agent on SB3 (torch) or sbx (JAX; pip install -e '.[fast]'); "
                         "default: the faster one installed per algorithm, finished runs keep theirs")
+    r.add_argument("--round1-settings", action="store_true",
+                   help="exploration: the first reproduction's configuration, without the SB2 settings that the "
+                        "presets cannot carry (time-limit ends as terminal; DDPG's observation clip)")
     cluster = r.add_mutually_exclusive_group()
     cluster.add_argument("--dask", action="store_true",
                          help="exploration: run the jobs on a local Dask cluster of --jobs worker processes")

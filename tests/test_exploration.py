@@ -134,14 +134,22 @@ def test_jobs_one_per_method_and_seed():
     assert (control.name, control.fn) == ("sac_sb3-s00", "pathrl.experiments.exploration:run_online")
     assert control.kwargs == dict(algo="sac", exploring_starts=False, seed=0, steps=500, preset="sb3", method="sac_sb3")
     longer = make_jobs([0], 500, methods=[("sac_2x", False)], backend="sb3")[0]  # the control of pps_ft: SAC for twice the steps
-    assert longer.kwargs == dict(algo="sac", exploring_starts=False, seed=0, steps=1000, preset="sb2", method="sac_2x")
+    assert longer.kwargs == dict(algo="sac", exploring_starts=False, seed=0, steps=1000, preset="sb2", method="sac_2x",
+                                 timeout_as_terminal=True)
     # within a seed the slowest jobs come first
     assert [j.name for j in make_jobs([0], 500, methods=EXTENSIONS)] == [
         "pps_sb3-s00", "sac_sb3-s00", "sac_2x-s00", "pps_ft-s00"]
-    # the arguments of results already on disk (SB3's) must not change, or resuming refuses them
-    assert make_jobs([0], 500, methods=[("pps", False)], backend="sb3")[0].kwargs == dict(
-        seed=0, steps=500, preset="sb2", finetune_steps=0)
+    # the paper configuration carries SB2's settings that no SB3 constructor argument holds
     assert make_jobs([0], 500, methods=[("sac", True)], backend="sb3")[0].kwargs == dict(
+        algo="sac", exploring_starts=True, seed=0, steps=500, preset="sb2", timeout_as_terminal=True)
+    assert make_jobs([0], 500, methods=[("ddpg", False)], backend="sb3")[0].kwargs == dict(
+        algo="ddpg", exploring_starts=False, seed=0, steps=500, preset="sb2", timeout_as_terminal=True, obs_clip=5.0)
+    assert make_jobs([0], 500, methods=[("pps_ft", False)], backend="sb3")[0].kwargs["timeout_as_terminal"] is True
+    assert "timeout_as_terminal" not in control.kwargs  # SB3's settings bootstrap through time limits
+    # the first reproduction's arguments (results on disk) do not change, or resuming refuses them
+    assert make_jobs([0], 500, methods=[("pps", False)], backend="sb3", sb2_settings=False)[0].kwargs == dict(
+        seed=0, steps=500, preset="sb2", finetune_steps=0)
+    assert make_jobs([0], 500, methods=[("sac", True)], backend="sb3", sb2_settings=False)[0].kwargs == dict(
         algo="sac", exploring_starts=True, seed=0, steps=500, preset="sb2")
     with pytest.raises(ValueError, match="method"):
         make_jobs([0], 500, methods=[("pps", True)])
@@ -585,13 +593,14 @@ def test_ablation_command_quick(tmp_path):
     out = tmp_path / "clip"
     summary = reproduce_ablation("timeout_terminal", seeds=1, steps=200, quick=True, out=out, progress=False)
     names = sorted(p.stem for p in out.glob("*-s00.json"))
-    assert names == sorted(["ppo_timeout-s00", "ppo_es_timeout-s00", "ddpg_timeout-s00", "ddpg_es_timeout-s00",
-                            "ppo-s00", "ppo-es-s00", "ddpg-s00", "ddpg-es-s00"])
+    assert names == sorted([f"{m}_bootstrap-s00" for m in ("ppo", "ppo_es", "ddpg", "ddpg_es", "sac", "sac_es")]
+                           + ["ppo-s00", "ppo-es-s00", "ddpg-s00", "ddpg-es-s00", "sac-s00", "sac-es-s00"])
     assert (out / "README.md").exists() and (out / "returns.png").exists() and (out / "table.csv").exists()
     row = summary["rows"][0]
     assert row["runs"] == row["control_runs"] == 1 and row["low"] is None  # one run a side: no interval
-    assert load_result(out, "ppo_timeout-s00")["timeout_as_terminal"] is True
-    assert load_result(out, "ppo_timeout-s00")["states"].dtype == np.float32
+    assert load_result(out, "ppo_bootstrap-s00")["timeout_as_terminal"] is False
+    assert load_result(out, "ppo-s00")["timeout_as_terminal"] is True  # the control: the paper configuration
+    assert load_result(out, "ppo_bootstrap-s00")["states"].dtype == np.float32
     mtimes = {p: p.stat().st_mtime_ns for p in out.glob("*.json") if p.stem != "summary"}
     reproduce_ablation("timeout_terminal", seeds=1, steps=200, quick=True, out=out, progress=False, report_only=True)
     assert all(p.stat().st_mtime_ns == t for p, t in mtimes.items())

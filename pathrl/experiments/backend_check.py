@@ -34,7 +34,8 @@ def run_candidates(seeds: int = 3, out=CANDIDATE, backend: str = "sbx", jobs: in
     ``backend`` into ``out`` (resumable, as every reproduction)."""
     from pathrl.experiments.exploration import reproduce
 
-    return reproduce(seeds=seeds, methods=METHODS, backend=backend, jobs=jobs, out=out, progress=progress)
+    return reproduce(seeds=seeds, methods=METHODS, backend=backend, jobs=jobs, out=out, progress=progress,
+                     sb2_settings=False)
 
 
 def _runs(folder: Path, algo: str, es: bool, max_seed: int = 100) -> list[dict]:

@@ -78,6 +78,23 @@ ONLINE_VARIANTS = {"sac_sb3": ("sac", "sb3", 1), "sac_2x": ("sac", "sb2", 2)}
 BASELINES = [("pps", "sac"), ("pps_ft", "sac"), ("pps_ft", "sac_2x"), ("pps_sb3", "sac"), ("pps_sb3", "sac_sb3")]
 _ALL = METHODS + EXTENSIONS
 
+#: Settings of the code the PPS paper ran (Stable Baselines 2, commit 259f278) that are not
+#: constructor arguments of an SB3 agent, so the "sb2" presets cannot carry them: the paper
+#: configuration's jobs do (:func:`make_jobs`, ``sb2_settings=True``; issue 16, item 3).
+#: SB2 and the gym of its day had one ``done`` flag, so a time-limit end was a terminal state
+#: for all three (``timeout_as_terminal``, :class:`~pathrl.rl.agents.TimeoutAsTerminal`), and
+#: SB2's DDPG clipped the observation its networks saw to ±5 (``obs_clip``).
+SB2_JOB_SETTINGS = {
+    # ppo2.py lines 511-519: GAE's nextnonterminal = 1 - done, so no bootstrap past a time limit
+    "ppo": {"timeout_as_terminal": True},
+    # ddpg.py line 919: _store_transition(obs, action, reward, new_obs, done, info); line 410:
+    # target_q = rewards + (1 - terminals) * gamma * Q'; lines 201-202 observation_range=(-5., 5.)
+    # and lines 356-359 tf.clip_by_value(normalize(obs, obs_rms), *observation_range)
+    "ddpg": {"timeout_as_terminal": True, "obs_clip": 5.0},
+    # sac/sac.py line 429: replay_buffer_add(obs_, action, reward_, new_obs_, done, info)
+    "sac": {"timeout_as_terminal": True},
+}
+
 #: Evaluation protocol of Figure 3.
 N_EVAL, EVAL_SPACING, EPISODE_STEPS = 10, 10, 100
 
@@ -201,6 +218,7 @@ def run_online(
     from pathrl.analysis.evaluation import evaluate_episode, evaluation_schedule
     from pathrl.rl.agents import ClippedObservation, TimeoutAsTerminal, gaussian_noise, make_agent
     from pathrl.rl.callbacks import EpisodeEvaluator, StateRecorder
+    from pathrl.rl.observation_clip import clip_predictions, sbx_clip_kwargs
 
     if algo not in ONLINE:
         raise ValueError(f"algo must be one of {ONLINE}, got {algo!r}")
@@ -218,12 +236,20 @@ def run_online(
         if algo != "ddpg":
             raise ValueError(f"noise_sigma is for DDPG, got algo={algo!r}")
         agent_kw["action_noise"] = gaussian_noise(noise_sigma, 1)
+    backend = check_backend(backend, algo, steps)
     if obs_clip is not None:
         bound = check_real("obs_clip", obs_clip, low=0.0, low_open=True)
-        agent_kw["policy_kwargs"] = {**agent_kw.get("policy_kwargs", {}), "features_extractor_class": ClippedObservation,
-                                      "features_extractor_kwargs": dict(low=-bound, high=bound)}
-    model = make_agent(algo, env, preset=preset, seed=seed, backend=check_backend(backend, algo, steps),
-                       **agent_kw)
+        if backend == "sbx":
+            if algo == "ppo":
+                raise ValueError("obs_clip is SB2's DDPG setting: on backend 'sbx' it is for off-policy algos, got ppo")
+            agent_kw.update(sbx_clip_kwargs(-bound, bound))
+        else:
+            agent_kw["policy_kwargs"] = {**agent_kw.get("policy_kwargs", {}),
+                                         "features_extractor_class": ClippedObservation,
+                                         "features_extractor_kwargs": dict(low=-bound, high=bound)}
+    model = make_agent(algo, env, preset=preset, seed=seed, backend=backend, **agent_kw)
+    if obs_clip is not None and backend == "sbx":
+        clip_predictions(model, -bound, bound)
     eval_env = _eval_env()
     recorder = StateRecorder()
     schedule = evaluation_schedule(steps // EPISODE_STEPS, n_eval, eval_spacing)
@@ -265,6 +291,7 @@ def run_pps(
     method: str = "pps",
     overrides: dict | None = None,
     backend: str | None = None,
+    timeout_as_terminal: bool = False,
 ) -> dict:
     """One PPS run: an LQR-RRT of ``steps`` transitions, SAC trained on all of them offline for as
     many gradient steps as online SAC makes in ``steps``, evaluated at checkpoints.
@@ -273,7 +300,8 @@ def run_pps(
     steps and is evaluated as the online methods are, after its last training episodes.
     ``method`` names the result's method in the tables (``"pps"``, ``"pps_ft"``, ``"pps_sb3"``).
     ``overrides`` replaces SAC's constructor arguments (an ablation: e.g. ``{"batch_size": 256}``).
-    ``backend`` is SAC's (:func:`run_online`), for the offline training and the fine-tuning.
+    ``backend`` is SAC's (:func:`run_online`), for the offline training and the fine-tuning;
+    ``timeout_as_terminal`` fine-tunes on SB2's view of a time-limit end (the tree has no time limit).
     """
     from pathrl.analysis.evaluation import evaluate_episode, evaluation_schedule
     from pathrl.planning.rrt import grow_lqr_rrt
@@ -310,7 +338,11 @@ def run_pps(
 
         schedule = evaluation_schedule(max(1, finetune_steps // EPISODE_STEPS), n_eval, eval_spacing)
         evaluator = EpisodeEvaluator(lambda m: evaluate_episode(m, eval_env), schedule)
+        from pathrl.rl.agents import TimeoutAsTerminal
+
         env = gym.make("pathrl/DoubleIntegrator-v0")
+        if timeout_as_terminal:
+            env = TimeoutAsTerminal(env)
         recorder = StateRecorder()
         t2 = time.perf_counter()
         finetune(model, env, finetune_steps, callback=[recorder, evaluator], progress=progress)
@@ -329,6 +361,7 @@ def run_pps(
         "seed": seed,
         "steps": steps,
         "finetune_steps": finetune_steps,
+        "timeout_as_terminal": bool(timeout_as_terminal),
         "preset": preset,
         "backend": backend_of(model),
         "gradient_steps": n_grad,
@@ -346,9 +379,15 @@ def run_pps(
     }
 
 
-def make_jobs(seeds, steps: int, methods=None, preset: str = "sb2", backend: str | None = None) -> list[Job]:
+def make_jobs(seeds, steps: int, methods=None, preset: str = "sb2", backend: str | None = None,
+              sb2_settings: bool = True) -> list[Job]:
     """One job per (method, exploring starts, seed), seed by seed, so a partial run holds whole
     seeds; within a seed the slowest (SAC, PPS) come first, for load balance.
+
+    With ``sb2_settings`` (the paper configuration) every online run at the "sb2" preset gets
+    :data:`SB2_JOB_SETTINGS` too, and "PPS + fine-tuning" fine-tunes as SB2's SAC would;
+    ``sb2_settings=False`` is the configuration of the first reproduction (SB3's handling of time
+    limits, no observation clip), whose results are in ``results/exploration-round1``.
 
     ``backend`` ("sb3", "sbx", or None: the faster installed per algorithm) is resolved here, so
     each job names the one it runs on; an SB3 job keeps the arguments of earlier versions (no
@@ -370,6 +409,8 @@ def make_jobs(seeds, steps: int, methods=None, preset: str = "sb2", backend: str
                 kw = dict(algo=base, exploring_starts=es, seed=seed, steps=factor * steps, preset=variant_preset,
                           method=algo)
                 fn = "pathrl.experiments.exploration:run_online"
+            if sb2_settings and fn.endswith("run_online") and kw["preset"] == "sb2":
+                kw.update(SB2_JOB_SETTINGS[kw["algo"]])
             else:
                 kw = dict(
                     seed=seed,
@@ -379,6 +420,8 @@ def make_jobs(seeds, steps: int, methods=None, preset: str = "sb2", backend: str
                 )
                 if algo != "pps":  # plain PPS jobs keep the arguments of earlier versions (resume check)
                     kw["method"] = algo
+                if algo == "pps_ft" and sb2_settings:
+                    kw["timeout_as_terminal"] = SB2_JOB_SETTINGS["sac"]["timeout_as_terminal"]
                 fn = "pathrl.experiments.exploration:run_pps"
             base = kw.get("algo", "sac")  # PPS trains a SAC
             chosen = check_backend(backend, base, kw["steps"])
@@ -449,7 +492,7 @@ def _clean_stale_temp_files(out: Path) -> None:
 
 def reproduce(
     seeds=None, steps=None, jobs=None, quick=False, out=None, methods=None, progress=True, report_only=False,
-    backend=None, scheduler=None,
+    backend=None, scheduler=None, sb2_settings=True,
 ) -> dict:
     """Run (or resume) the reproduction and write its tables, plots and README into ``out``.
 
@@ -463,6 +506,8 @@ def reproduce(
     and finished runs in ``out`` keep the backend that made them. ``scheduler`` runs the jobs on a
     Dask cluster (:func:`~pathrl.experiments.runner.run_jobs`: ``"local"`` for a ``LocalCluster`` of
     ``jobs`` workers, or a scheduler's address); the results come back here and are written into ``out``.
+    ``sb2_settings`` (default) is the paper configuration, :data:`SB2_JOB_SETTINGS` included;
+    False is the first reproduction's (:func:`make_jobs`).
     """
     from pathrl.experiments.exploration_report import write_outputs
 
@@ -476,7 +521,7 @@ def reproduce(
     n_jobs = 1 if jobs is None else check_int("jobs", jobs, low=1)
     out = Path(out) if out is not None else results_dir("exploration", quick)  # where the loaders read
     out.mkdir(parents=True, exist_ok=True)
-    job_list = make_jobs(range(n_seeds), steps, methods, backend=backend)
+    job_list = make_jobs(range(n_seeds), steps, methods, backend=backend, sb2_settings=sb2_settings)
     if backend is None:
         job_list = _keep_finished_backends(job_list, out)
     job_methods = list(METHODS if methods is None else methods)
@@ -499,13 +544,14 @@ def reproduce(
         "jobs_run": len(job_list) - n_done,
         "n_jobs": n_jobs,
         "command": _command(n_seeds, steps, n_jobs, quick, out, extensions=any(m in EXTENSIONS for m in job_methods),
-                            backend=backend, scheduler=scheduler),
+                            backend=backend, scheduler=scheduler, sb2_settings=sb2_settings),
     }
     _append_session(out, session)
     return write_outputs(results, out, steps=steps, n_seeds=n_seeds)
 
 
-def _command(n_seeds, steps, n_jobs, quick, out, extensions: bool = False, backend=None, scheduler=None) -> str:
+def _command(n_seeds, steps, n_jobs, quick, out, extensions: bool = False, backend=None, scheduler=None,
+             sb2_settings=True) -> str:
     parts = [
         "pathrl",
         "reproduce",
@@ -523,6 +569,8 @@ def _command(n_seeds, steps, n_jobs, quick, out, extensions: bool = False, backe
         parts.append("--extensions")
     if backend is not None:
         parts += ["--backend", backend]
+    if not sb2_settings:
+        parts.append("--round1-settings")
     if scheduler == "local":
         parts.append("--dask")
     elif isinstance(scheduler, str):

@@ -85,26 +85,28 @@ ABLATIONS: dict[str, Ablation] = {
         ),
         Ablation(
             "ddpg_obs_clip",
-            "DDPG with SB2's observation clip: the networks see the observation clipped to ±5 "
-            "(`observation_range=(-5., 5.)`, `normalize_observations=False`, stable_baselines/ddpg/ddpg.py lines "
-            "201-202 and 356-359; `pathrl.rl.agents.ClippedObservation`), so x = 5 and G2 at x = 6 look alike.",
-            "Table 2's DDPG cells (13.6% against 15.5%; + ES 65.4% against 59.0%) and Figure 3's DDPG claims.",
+            "DDPG without SB2's observation clip. The paper configuration has it (`SB2_JOB_SETTINGS`): SB2's DDPG "
+            "networks saw the observation clipped to ±5 (`observation_range=(-5., 5.)`, `normalize_observations=False`, "
+            "stable_baselines/ddpg/ddpg.py lines 201-202 and 356-359), so x = 5 and G2 at x = 6 looked alike. The "
+            "variant lets the networks see the raw observation, as the first reproduction did.",
+            "Table 2's DDPG cells (round 1: 13.6% against 15.5%; + ES 65.4% against 59.0%) and Figure 3's DDPG claims.",
             (
-                Variant("ddpg_clip", "DDPG, obs clip ±5", ("ddpg", False), {"obs_clip": 5.0}),
-                Variant("ddpg_es_clip", "DDPG + ES, obs clip ±5", ("ddpg", True), {"obs_clip": 5.0}),
+                Variant("ddpg_noclip", "DDPG, no obs clip", ("ddpg", False), {"obs_clip": None}),
+                Variant("ddpg_es_noclip", "DDPG + ES, no obs clip", ("ddpg", True), {"obs_clip": None}),
             ),
             source=_SB2,
         ),
         Ablation(
             "timeout_terminal",
-            "PPO and DDPG with a time-limit end stored as terminal, as SB2 did (one `done`: ppo2.py lines 513-519 "
-            "cut GAE at it, ddpg.py lines 410 and 919 store it as terminal; `pathrl.rl.agents.TimeoutAsTerminal`), "
-            "with and without exploring starts.",
-            "Table 2's PPO and DDPG cells and Figure 3's claims on them (PPO + ES below PPO: 67.5 against 71.6).",
+            "PPO, DDPG and SAC bootstrapping through a time-limit end, as SB3 does, instead of storing it as terminal "
+            "as SB2 did (one `done`: ppo2.py lines 511-519 cut GAE at it, ddpg.py lines 410 and 919 and sac.py line 429 "
+            "store it as terminal; the paper configuration has SB2's, `SB2_JOB_SETTINGS`), with and without exploring "
+            "starts.",
+            "Table 2's online cells and Figure 3's claims on them (round 1: PPO + ES below PPO, 67.5 against 71.6).",
             tuple(
-                Variant(f"{algo}{'_es' if es else ''}_timeout", f"{method_label(algo, es)}, time-limit as terminal",
-                        (algo, es), {"timeout_as_terminal": True})
-                for algo in ("ppo", "ddpg") for es in (False, True)
+                Variant(f"{algo}{'_es' if es else ''}_bootstrap", f"{method_label(algo, es)}, time limit bootstrapped",
+                        (algo, es), {"timeout_as_terminal": False})
+                for algo in ("ppo", "ddpg", "sac") for es in (False, True)
             ),
             source=_SB2,
         ),
@@ -145,17 +147,31 @@ ABLATIONS: dict[str, Ablation] = {
 
 # ------------------------------------------------------------------------------- the budget run
 def _q_at_start(model, state=(0.0, 0.0)) -> float:
-    """The critic's Q(s0, pi(s0)) of a SAC ``model``: the smaller of its two Q heads at the
-    deterministic action (the value SAC's targets use), at ``state``."""
-    import torch as th
+    """The critic's Q(s0, pi(s0)) of a SAC ``model`` (SB3 or sbx): the smallest of its Q heads at
+    the deterministic action (the value SAC's targets use), at ``state``."""
+    from pathrl.rl.backends import backend_of
 
     obs = np.asarray([state], dtype=np.float32)
     action, _ = model.predict(obs, deterministic=True)
-    s = th.as_tensor(obs)
-    a = th.as_tensor(np.asarray(action, dtype=np.float32).reshape(1, -1))
+    a = np.asarray(action, dtype=np.float32).reshape(1, -1)
+    if backend_of(model) == "sbx":  # the flax critic: Q values of shape (n_critics, batch, 1)
+        qf_state = model.policy.qf_state
+        return float(np.min(np.asarray(qf_state.apply_fn(qf_state.params, obs, a))))
+    import torch as th
+
     with th.no_grad():
-        q1, q2 = model.critic(s, a)
+        q1, q2 = model.critic(th.as_tensor(obs), th.as_tensor(a))
     return float(th.minimum(q1, q2).item())
+
+
+def _ent_coef(model) -> float:
+    """SAC's entropy coefficient alpha, on either backend."""
+    from pathrl.rl.backends import backend_of
+
+    if backend_of(model) == "sbx":
+        state = model.ent_coef_state
+        return float(np.asarray(state.apply_fn({"params": state.params})))
+    return float(np.exp(model.log_ent_coef.detach().numpy()).item())
 
 
 def discounted_rollout_return(model, gamma: float = GAMMA, steps: int = MC_STEPS, start=(0.0, 0.0)) -> float:
@@ -178,7 +194,8 @@ def discounted_rollout_return(model, gamma: float = GAMMA, steps: int = MC_STEPS
 
 
 def run_pps_budget(seed: int, steps: int, budgets=(100_000, 300_000, 1_000_000), every: int = 1000,
-                   mc_every: int = 10_000, horizon: int = 10, progress: bool = False) -> dict:
+                   mc_every: int = 10_000, horizon: int = 10, progress: bool = False,
+                   backend: str | None = None) -> dict:
     """One PPS run (the reproduction's tree of ``steps`` transitions and SAC at the paper's settings)
     trained offline for ``max(budgets)`` gradient steps. Every ``every`` steps: one deterministic
     evaluation episode from (0, 0) (the env and the policy are deterministic, so one is the
@@ -186,10 +203,12 @@ def run_pps_budget(seed: int, steps: int, budgets=(100_000, 300_000, 1_000_000),
     return over :data:`MC_STEPS` steps. A budget's score is Figure 3's: the mean of the
     :data:`~pathrl.experiments.exploration.N_EVAL` evaluations ending at it (``every`` apart, as
     :func:`~pathrl.experiments.exploration.run_pps` scores at its budget). Probing takes no gradient
-    step, so stopping the training at any traced step gives the same policy."""
+    step, so stopping the training at any traced step gives the same policy. ``backend`` is SAC's
+    (None: the faster installed, :func:`~pathrl.rl.backends.check_backend`); the result records it."""
     from pathrl.analysis.evaluation import evaluate_episode
     from pathrl.envs.double_integrator import DoubleIntegratorEnv
     from pathrl.planning.rrt import grow_lqr_rrt
+    from pathrl.rl.backends import backend_of, check_backend
     from pathrl.rl.pps import critic_settled_step, fill_replay_buffer, make_pps_agent, train_offline
 
     steps = check_int("steps", steps, low=EPISODE_STEPS)
@@ -200,7 +219,7 @@ def run_pps_budget(seed: int, steps: int, budgets=(100_000, 300_000, 1_000_000),
         raise ValueError(f"budgets and mc_every must be multiples of every={every}, got {budgets}, {mc_every}")
     started_at, t0 = time.time(), time.perf_counter()
     dataset = grow_lqr_rrt(steps, seed=seed, horizon=horizon, progress=progress)
-    model = make_pps_agent(len(dataset), seed=seed)
+    model = make_pps_agent(len(dataset), seed=seed, backend=check_backend(backend, "sac", steps))
     fill_replay_buffer(model, dataset)
     eval_env = DoubleIntegratorEnv()
     trace: list[dict] = []
@@ -208,7 +227,7 @@ def run_pps_budget(seed: int, steps: int, budgets=(100_000, 300_000, 1_000_000),
     def probe(m, step):
         ep = evaluate_episode(m, eval_env)
         row = {"step": step, "return": float(ep["return"]), "goal": ep["goal"], "q_s0": _q_at_start(m),
-               "ent_coef": float(np.exp(m.log_ent_coef.detach().numpy()).item())}
+               "ent_coef": _ent_coef(m)}
         if step % mc_every == 0:
             row["mc_return"] = discounted_rollout_return(m)
         trace.append(row)
@@ -227,6 +246,7 @@ def run_pps_budget(seed: int, steps: int, budgets=(100_000, 300_000, 1_000_000),
         "seed": seed,
         "steps": steps,
         "horizon": horizon,
+        "backend": backend_of(model),
         "budgets": budgets,
         "every": every,
         "trace": trace,
