@@ -409,8 +409,6 @@ def make_jobs(seeds, steps: int, methods=None, preset: str = "sb2", backend: str
                 kw = dict(algo=base, exploring_starts=es, seed=seed, steps=factor * steps, preset=variant_preset,
                           method=algo)
                 fn = "pathrl.experiments.exploration:run_online"
-            if sb2_settings and fn.endswith("run_online") and kw["preset"] == "sb2":
-                kw.update(SB2_JOB_SETTINGS[kw["algo"]])
             else:
                 kw = dict(
                     seed=seed,
@@ -423,6 +421,8 @@ def make_jobs(seeds, steps: int, methods=None, preset: str = "sb2", backend: str
                 if algo == "pps_ft" and sb2_settings:
                     kw["timeout_as_terminal"] = SB2_JOB_SETTINGS["sac"]["timeout_as_terminal"]
                 fn = "pathrl.experiments.exploration:run_pps"
+            if sb2_settings and fn.endswith("run_online") and kw["preset"] == "sb2":
+                kw.update(SB2_JOB_SETTINGS[kw["algo"]])
             base = kw.get("algo", "sac")  # PPS trains a SAC
             chosen = check_backend(backend, base, kw["steps"])
             jobs.append(Job(job_name(algo, es, seed), fn, _with_backend(kw, chosen)))
