@@ -306,8 +306,8 @@ def test_claims_follow_the_numbers():
     rows[0]["coverage_box_mean"] += 10  # DDPG 11 points off the paper
     rows[0]["coverage_box_values"] = [v + 10 for v in rows[0]["coverage_box_values"]]
     by_claim = {c["claim"]: c["verdict"] for c in check_claims(rows)}
-    assert by_claim["DDPG coverage within ±5 points of the paper's 15.5%"] == "does not hold"
-    assert by_claim["PPS coverage within ±5 points of the paper's 79.3%"] == "does not hold"  # 10.7 above
+    assert by_claim["DDPG coverage over the state box within ±5 points of the paper's 15.5%"] == "does not hold"
+    assert by_claim["PPS coverage over the state box within ±5 points of the paper's 79.3%"] == "does not hold"  # 10.7 above
     assert by_claim["PPS coverage >= the paper's 79.3%"] == "holds"
     assert by_claim["PPS beats SAC (no exploring starts) on median return"] == "holds"
     assert by_claim["PPS beats SAC (no exploring starts) on runs reaching G2"] == "holds"
@@ -330,11 +330,17 @@ def test_claims_follow_the_numbers():
     rows += [_row("pps_ft", False, 86.0, 91.0, 11, spread=30.0), _row("sac_2x", False, 14.0, 89.0, 0, spread=30.0)]
     by_claim = {c["claim"]: c["verdict"] for c in check_claims(rows)}
     assert by_claim["PPS + fine-tuning beats SAC, twice the steps (no exploring starts) on median return"] == "not settled"
+    # the visited-range reading gets its own cells once runs store it
+    assert not any("visited range" in k for k in by_claim)
+    rows[1].update(coverage_visited_values=[30.0 + v / 100 for v in range(11)], coverage_visited_mean=30.05)
+    by_claim = {c["claim"]: c["verdict"] for c in check_claims(rows)}
+    assert by_claim["PPO coverage over the visited range within ±5 points of the paper's 20.8%"] == "does not hold"
+    assert by_claim["DDPG coverage over the visited range within ±5 points of the paper's 15.5%"] == "not measured"
     # rows without per-run values: a median win cannot be settled
     bare = [_row(a, es, PAPER_COVERAGE[(a, es)], 90.0 if a == "pps" else 70.0, 0) for (a, es) in PAPER_COVERAGE]
     by_claim = {c["claim"]: c["verdict"] for c in check_claims(bare)}
     assert by_claim["PPS beats SAC (no exploring starts) on median return"] == "not settled"
-    assert by_claim["DDPG coverage within ±5 points of the paper's 15.5%"] == "not settled"
+    assert by_claim["DDPG coverage over the state box within ±5 points of the paper's 15.5%"] == "not settled"
 
 
 @pytest.mark.parametrize("estimate, low, high, verdict", [

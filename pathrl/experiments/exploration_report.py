@@ -82,6 +82,7 @@ def summarize(results: dict) -> list[dict]:
                 "job_seconds": float(sum(r.get("wall_seconds", 0.0) for r in runs)),
                 "scores": scores.tolist(),
                 "g2_flags": [bool(r["reaches_g2"]) for r in runs],
+                "sb2_job_settings": all(bool(r.get("timeout_as_terminal")) for r in runs),
             }
         )
     return rows
@@ -392,26 +393,23 @@ def _g2_claim(name, r, base, label, base_label) -> dict:
     return {"claim": name, "verdict": claim_verdict(diff, low, high), "evidence": evidence}
 
 
+#: Table 2's two readings of the paper's grid (:func:`table2_coverage`), as the claims name them.
+GRID_READINGS = {"box": "over the state box", "visited": "over the visited range"}
+
+
 def _coverage_claims(cell: dict) -> list[dict]:
-    """Each Table 2 cell within ±:data:`COVERAGE_TOLERANCE` points of the paper's (over the state
-    box, the reading of the tables), and PPS at least the paper's 79.3%: each on the mean over
-    runs with its bootstrap interval."""
+    """Each Table 2 cell within ±:data:`COVERAGE_TOLERANCE` points of the paper's, under each
+    reading of the grid (:data:`GRID_READINGS`; a reading no run stored is left out), and PPS at
+    least the paper's 79.3% over the state box: each on the mean over runs with its bootstrap
+    interval."""
     claims = []
-    for key, paper in PAPER_COVERAGE.items():
-        r = cell.get(key)
-        name = f"{method_label(*key)} coverage within ±{COVERAGE_TOLERANCE:g} points of the paper's {paper:.1f}%"
-        mean = None if r is None else r.get("coverage_box_mean", r.get("coverage_mean"))
-        if mean is None:
-            claims.append({"claim": name, "verdict": "not measured", "evidence": "no runs" if r is None else "not stored"})
+    for reading, words in GRID_READINGS.items():
+        if reading != "box" and not any(r.get(f"coverage_{reading}_values") for r in cell.values()):
             continue
-        low = high = None
-        evidence = f"{mean:.1f}% (mean of {r['runs']} runs), {mean - paper:+.1f} points"
-        if r.get("coverage_box_values"):
-            mean, low, high = bootstrap_interval(r["coverage_box_values"])
-            evidence += f"; 95% bootstrap interval of the mean [{low:.1f}, {high:.1f}]%"
-        verdict = within_verdict(mean, low, high, paper - COVERAGE_TOLERANCE, paper + COVERAGE_TOLERANCE)
-        claims.append({"claim": name, "verdict": verdict, "evidence": evidence})
+        for key, paper in PAPER_COVERAGE.items():
+            claims.append(_coverage_cell_claim(cell.get(key), key, paper, reading, words))
     pps, paper = cell.get(("pps", False)), PAPER_COVERAGE[("pps", False)]
+
     name = f"PPS coverage >= the paper's {paper:.1f}%"
     if pps is None:
         claims.append({"claim": name, "verdict": "not measured", "evidence": "no runs"})
@@ -424,6 +422,24 @@ def _coverage_claims(cell: dict) -> list[dict]:
             evidence += f"; 95% bootstrap interval of the mean [{low:.1f}, {high:.1f}]%"
         claims.append({"claim": name, "verdict": claim_verdict(mean, low, high, paper), "evidence": evidence})
     return claims
+
+
+def _coverage_cell_claim(r: dict | None, key: tuple, paper: float, reading: str, words: str) -> dict:
+    """One Table 2 cell of method ``key`` under one reading of the grid (:func:`_coverage_claims`)."""
+    name = (f"{method_label(*key)} coverage {words} within ±{COVERAGE_TOLERANCE:g} points of the paper's "
+            f"{paper:.1f}%")
+    mean = None if r is None else r.get(f"coverage_{reading}_mean")
+    if mean is None and r is not None and reading == "box" and "coverage_box_mean" not in r:
+        mean = r.get("coverage_mean")  # a summary row of the state-box reading only
+    if mean is None:
+        return {"claim": name, "verdict": "not measured", "evidence": "no runs" if r is None else "not stored"}
+    low = high = None
+    evidence = f"{mean:.1f}% (mean of {r['runs']} runs), {mean - paper:+.1f} points"
+    if r.get(f"coverage_{reading}_values"):
+        mean, low, high = bootstrap_interval(r[f"coverage_{reading}_values"])
+        evidence += f"; 95% bootstrap interval of the mean [{low:.1f}, {high:.1f}]%"
+    verdict = within_verdict(mean, low, high, paper - COVERAGE_TOLERANCE, paper + COVERAGE_TOLERANCE)
+    return {"claim": name, "verdict": verdict, "evidence": evidence}
 
 
 #: Figure 3's claims (Section 3 of the PPS paper), each (name, method, baseline, kind): "beats" is
@@ -647,6 +663,7 @@ Made by:
 
 (rerun the same command to resume; finished runs are skipped). Settings: {summary["seeds"]} seeds,
 {summary["steps"]} env steps per run{longer}, Stable Baselines 2 defaults (`pathrl/rl/agents.py`), 100-step episodes.
+{_configuration_text(summary["rows"])}
 Jobs finished: {summary["finished_jobs"]} of {summary["total_jobs"]}.
 
 Machine: {_machine()}.
@@ -681,6 +698,18 @@ their raw visited states, float32). Ablations, one change at a time: `ablations/
 ## Code that made the runs
 
 {_code_markdown(summary.get("code", []))}{notes}"""
+
+
+def _configuration_text(rows: list[dict]) -> str:
+    """Which of SB2's settings outside the presets (``SB2_JOB_SETTINGS``) the runs carry."""
+    with_sb2 = [r["method"] for r in rows if r.get("sb2_job_settings")]
+    if not with_sb2:
+        return ("The first reproduction's configuration: time limits bootstrapped as SB3 does, no observation clip "
+                "(`--round1-settings`).")
+    return ("The paper configuration adds SB2's settings that no SB3 constructor argument holds "
+            "(`pathrl.experiments.exploration.SB2_JOB_SETTINGS`, each with its source line): a time-limit end is "
+            "terminal for PPO, DDPG and SAC, and DDPG's networks see the observation clipped to ±5. Runs carrying "
+            f"them: {', '.join(with_sb2)}.")
 
 
 def _code_markdown(rows: list[dict]) -> str:
