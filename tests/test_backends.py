@@ -33,7 +33,7 @@ def test_uninstalled_backend_is_a_clear_error(monkeypatch):
 
 def test_default_is_the_fastest_installed_per_algorithm(monkeypatch):
     monkeypatch.setattr(backends, "installed", lambda b: True)
-    assert {a: check_backend(None, a) for a in ("sac", "ddpg", "ppo")} == {"sac": "sbx", "ddpg": "sbx", "ppo": "sb3"}
+    assert {a: check_backend(None, a) for a in ("sac", "ddpg", "ppo")} == {"sac": "sbx", "ddpg": "sb3", "ppo": "sb3"}
     assert check_backend("sb3", "sac") == "sb3"
     # a short run (quick mode) stays on SB3: sbx's compilation would cost more than it saves
     assert default_backend("sac", steps=2000) == "sb3" and default_backend("sac", steps=100_000) == "sbx"

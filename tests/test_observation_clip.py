@@ -31,3 +31,19 @@ def test_sbx_ddpg_sees_clipped_observations_and_stores_raw_ones():
         sbx_clip_kwargs(1.0, 1.0)
     with pytest.raises(ValueError, match="obs_clip"):
         run_online("ppo", False, 0, 200, obs_clip=5.0, backend="sbx")
+
+
+def test_sbx_ddpg_without_noise_cannot_leave_the_origin_so_ddpg_defaults_to_sb3():
+    """Why FASTEST keeps DDPG on SB3: flax's zero biases make sbx's noiseless ReLU actor output
+    exactly 0 at (0, 0), where the double integrator starts, and learn nothing there."""
+    pytest.importorskip("sbx")
+    from pathrl.rl.agents import make_agent
+    from pathrl.rl.backends import check_backend
+
+    assert check_backend(None, "ddpg") == "sb3"
+    sbx_model = make_agent("ddpg", DoubleIntegratorEnv(), seed=0, backend="sbx")
+    sbx_model.learn(300)
+    assert sbx_model.predict(np.zeros(2, dtype=np.float32), deterministic=True)[0].tolist() == [0.0]
+    assert float(np.abs(sbx_model.replay_buffer.observations[:300]).max()) == 0.0  # it never moved
+    sb3_model = make_agent("ddpg", DoubleIntegratorEnv(), seed=0, backend="sb3")
+    assert sb3_model.predict(np.zeros(2, dtype=np.float32), deterministic=True)[0].tolist() != [0.0]

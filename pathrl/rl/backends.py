@@ -29,7 +29,12 @@ BACKENDS = ("sb3", "sbx")
 #: ``python benchmarks/backends.py`` on the course machine (2 cores, one thread each; ms per env
 #: step, SB3 / sbx): SAC 6.8 / 2.0, DDPG 2.5 / 0.4, PPO 0.8 / 1.0 (PPO's update is a small part of
 #: its step; sbx's per-step policy call costs more than torch's). The report lists the rerun.
-FASTEST = {"sac": "sbx", "ddpg": "sbx", "ppo": "sb3"}
+#: DDPG defaults to SB3 all the same: at the SB2 settings (no action noise) sbx's DDPG never leaves
+#: the start state (0, 0) of the double integrator, because flax initialises the biases to zero, so
+#: its ReLU actor outputs exactly 0 there and gets no gradient (``results/exploration/backends.md``:
+#: 3 of 3 sbx runs at coverage 0.005%, against 13.6% on SB3, whose torch layers start with non-zero
+#: biases). The science, not the speed, decides.
+FASTEST = {"sac": "sbx", "ddpg": "sb3", "ppo": "sb3"}
 
 #: What sbx 0.28 cannot express of SB3's settings, per algorithm (the SB2 notes of
 #: :mod:`pathrl.rl.agents` hold on both backends). Settings not listed map one to one.
@@ -58,6 +63,10 @@ SBX_DIFFERENCES = {
     "ddpg": [
         "SB2's two learning rates map one to one: sbx's DDPG has learning_rate (actor) and "
         "qf_learning_rate (critic), so no SB2DDPG subclass is needed",
+        "initial biases: flax's Dense layers start at zero bias, torch's nn.Linear at uniform non-zero "
+        "ones; without action noise (the SB2 preset) sbx's actor outputs exactly 0 at the state (0, 0) "
+        "and its ReLU layers pass no gradient there, so DDPG never leaves the double integrator's start "
+        "(FASTEST keeps DDPG on SB3)",
     ],
 }
 
