@@ -455,6 +455,16 @@ def goal_of(state, radius: float = 0.5) -> str | None:
     return None
 
 
+def goal_phrase(goal: str | None) -> str:
+    """Where a policy ends, in words, from :func:`goal_of`'s answer: ``"goes to G1"``, ``"goes to
+    G2"`` or ``"reaches neither goal"`` (never ``"goes to None"``)."""
+    if goal is None:
+        return "reaches neither goal"
+    if goal not in GOALS:
+        raise ValueError(f"goal must be one of {', '.join(GOALS)} or None, got {goal!r}")
+    return f"goes to {goal}"
+
+
 @dataclass
 class GammaSweep:
     """For each of ``gammas``: the ``goal`` the greedy policy from ``start`` ends at (``None`` if

@@ -205,8 +205,8 @@ def td0_prediction(mdp, policy, gamma: float = 0.9, episodes: int = 200, steps: 
 
 def greedy_value(mdp, q, gamma: float, start=(0.0, 0.0)) -> tuple[float, str | None]:
     """The exact discounted value at ``start`` of the greedy policy of ``q`` (S, A) on ``mdp``
-    (:func:`exact_value`), and the goal that policy's rollout from ``start``
-    through the tabular MDP's most likely nodes reaches (``None`` if neither)."""
+    (:func:`exact_value`, on the tabular MDP), and the goal reached by that policy's rollout from
+    ``start`` through the true dynamics (:func:`greedy_rollout`; ``None`` if neither)."""
     q = np.asarray(q, dtype=np.float64)
     if q.shape != (mdp.n_states, mdp.n_actions):
         raise ValueError(f"q must have shape ({mdp.n_states}, {mdp.n_actions}), got {q.shape}")
@@ -277,7 +277,7 @@ class QLearningResult:
         starts = "exploring starts" if self.exploring_starts else "every episode from (0, 0)"
         return (f"Q-learning, alpha = {self.alpha:g}, epsilon = {self.epsilon:g}, {starts}: after "
                 f"{self.checkpoints[-1]} episodes the greedy policy is worth {self.greedy_values[-1]:.3f} at (0, 0) "
-                f"(V* = {self.v_star:.3f}) and goes to {self.goal}; it visited "
+                f"(V* = {self.v_star:.3f}) and {bellman.goal_phrase(self.goal)}; it visited "
                 f"{100 * np.mean(self.visits > 0):.0f}% of the states")
 
 

@@ -86,3 +86,17 @@ def test_q_learning_panel_function_shows_the_greedy_value_against_v_star(small):
     assert plot.result.greedy_values.max() <= plot.result.v_star + 1e-4  # no policy beats V* (to the tolerance of value iteration)
     fig = bp.td0_figure(td.td0_prediction(small, np.zeros(small.n_states, dtype=int), 0.9, episodes=5))
     assert isinstance(fig, Figure)
+
+
+def test_a_policy_that_reaches_no_goal_says_so_in_words():
+    """Notebook 01's quick run (200 episodes from (0, 0)): the greedy policy drives into the left wall.
+    Its summary must say where it ends in words, not print Python's None."""
+    coarse = bellman.discretise(n_x=41, n_v=21, actions=3)
+    res = td.q_learning(coarse, 0.97, episodes=200, alpha=0.3, epsilon=0.1, seed=0)
+    assert res.goal is None
+    assert td.greedy_rollout(coarse, res.q)[-1, 0] == pytest.approx(-10.0)  # at the wall, not at a goal
+    text = res.summary()
+    assert "reaches neither goal" in text and "None" not in text
+    assert bellman.goal_phrase("G2") == "goes to G2"
+    with pytest.raises(ValueError, match="goal"):
+        bellman.goal_phrase("G3")

@@ -70,3 +70,25 @@ def test_panels_build_headless(mdp):
     assert p.kwargs == {"gamma": 0.9}
     d = bp.discount_panel({"a": [1.0, 1.0]}, gamma=0.5)
     assert d.kwargs == {"gamma": 0.5}
+
+
+def test_goal_streams_are_named_by_where_the_greedy_policy_ends(mdp):
+    streams = bp.goal_streams(mdp, gammas=(0.9, 0.99))
+    assert list(streams) == ["gamma 0.9, to G1", "gamma 0.99, to G2"]
+    assert all(len(r) == 300 for r in streams.values())
+    # the far goal's stream is worth more only with the long horizon (the point of the discount plot)
+    assert bp.discount_plot(0.9, streams).best == "gamma 0.9, to G1"
+    assert bp.discount_plot(0.99, streams).best == "gamma 0.99, to G2"
+    with pytest.raises(ValueError, match="gamma"):
+        bp.goal_streams(mdp, gammas=(1.0,))
+
+
+def test_switch_study_brackets_and_bisects_the_switch(mdp):
+    study = bp.switch_study(mdp, [0.8, 0.9, 0.97, 0.99], xtol=1e-2)
+    low, high = study.bracket
+    assert study.sweep.goals[0] == "G1" and study.sweep.goals[-1] == "G2"
+    assert low < study.switch < high and high - low <= 0.07
+    assert "bisection: the switch is at gamma" in study.summary()
+    none = bp.switch_study(mdp, [0.8, 0.85])  # both below the switch
+    assert none.bracket is None and none.switch is None
+    assert "no switch" in none.summary() and "goes to G1" in none.summary() and "None" not in none.summary()

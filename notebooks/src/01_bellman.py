@@ -97,7 +97,7 @@ print(f"after 200 backups:  V*  = {np.round(v_star, 4)}, V_uniform = {np.round(v
 # %% [markdown]
 # $V_*(2) = 1/(1-0.9) = 10$: stay in state 2 and collect 1 for ever. The uniform policy wastes half its moves, so
 # $V_\pi \le V_*$ in every state: no policy beats the optimal one, which is what Eq. 6's $\max_\pi$ says.
-# %% [markdown]
+#
 # Repeating the backup until $V$ stops changing is **value iteration**; it converges because each backup
 # shrinks the error by a factor $\gamma$. The path-following paper notes that a model lets us "solve the
 # Bellman equations optimally using dynamic programming", but that continuous states make the tables
@@ -132,11 +132,7 @@ result.figure
 # greedy policies for $\gamma = 0.9$ and $\gamma = 0.99$. Move $\gamma$ and watch which return (Eq. 5) is larger.
 
 # %%
-streams = {}
-for gamma in (0.9, 0.99):
-    vi = bellman.value_iteration(mdp, gamma)
-    states, forces, rewards = mdp.greedy_rollout(vi.values, gamma, steps=300)
-    streams[f"to {bellman.goal_of(states[-1])}"] = rewards
+streams = bp.goal_streams(mdp, gammas=(0.9, 0.99))  # value iteration, then the greedy policy from (0, 0)
 discount = bp.discount_plot(0.9, streams)
 print(discount.summary())
 save_figure(discount.figure, "01_discounting")
@@ -146,29 +142,22 @@ bp.discount_panel(streams)
 # %% [markdown]
 # Now the real test: for each $\gamma$, solve the whole MDP by value iteration and follow the greedy policy
 # from $(0, 0)$. A sweep over $\gamma$, then bisection between the last $\gamma$ that goes to $G_1$ and the
-# first that goes to $G_2$, finds where the optimal policy switches goal.
+# first that goes to $G_2$, finds where the optimal policy switches goal. Below the figure, a widget re-solves
+# the MDP for any $\gamma$ and draws its policy (live in JupyterLab): move it across the switch.
 
 # %%
-gammas = 1 - np.geomspace(0.5, 0.01, n_gammas)  # denser near 1
-sweep = bellman.gamma_sweep(mdp, gammas, progress=True)
-low, high = sweep.switch()
-switch = bellman.switch_gamma(mdp, low, high, xtol=xtol)
-print(f"the greedy policy from (0, 0) goes to G1 for gamma <= {low:.3f} and to G2 for gamma >= {high:.3f}")
-print(f"bisection: the switch is at gamma = {switch:.4f}, a horizon 1/(1-gamma) of {1 / (1 - switch):.0f} steps")
-fig = bp.sweep_figure(sweep, switch)
-save_figure(fig, "01_gamma_sweep")
-fig
+study = bp.switch_study(mdp, gammas=1 - np.geomspace(0.5, 0.01, n_gammas), xtol=xtol, progress=True)  # denser near 1
+print(study.summary())
+save_figure(study.figure, "01_gamma_sweep")
+display(study.figure)
+bp.gamma_panel(mdp, gamma=0.95)
 
 # %% [markdown]
 # Below the switch, the optimal policy *is* the local optimum: with a short horizon, $G_1$'s value beats
 # $G_2$'s. A deep-RL agent that learns with $\gamma = 0.99$ (the Stable Baselines default the PPS paper used) is
 # above the switch, so $G_2$ is optimal for it; when it still ends at $G_1$, exploration is to blame, not the
-# objective. That is the PPS paper's point. The widget re-solves the MDP for any $\gamma$ (live in JupyterLab):
-
-# %%
-bp.gamma_panel(mdp, gamma=0.95)
-
-# %% [markdown]
+# objective. That is the PPS paper's point.
+#
 # ## 5. The 100-step optimum: the ceiling of the PPS box plots
 #
 # The PPS paper evaluates policies by their undiscounted return over 100-step episodes from $(0, 0)$ (Figure 3).

@@ -87,6 +87,20 @@ def discount_plot(gamma: float, streams: dict) -> DiscountResult:
     return DiscountResult(gamma, returns, 1.0 / (1.0 - gamma), fig)
 
 
+def goal_streams(mdp, gammas=(0.9, 0.99), start=(0.0, 0.0), steps: int = 300) -> dict:
+    """The reward stream of the greedy policy of value iteration on ``mdp`` for each of ``gammas``,
+    run from ``start`` for ``steps`` steps of the true dynamics, named by where it ends:
+    ``{"gamma 0.9, to G1": rewards, ...}`` (the input of :func:`discount_plot`)."""
+    streams = {}
+    for gamma in gammas:
+        gamma = check_real("gamma", gamma, low=0.0, high=1.0, high_open=True)
+        vi = bellman.value_iteration(mdp, gamma)
+        states, _, rewards = mdp.greedy_rollout(vi.values, gamma, start, steps)
+        goal = bellman.goal_of(states[-1])
+        streams[f"gamma {gamma:g}, {'to ' + goal if goal else 'to neither goal'}"] = rewards
+    return streams
+
+
 def discount_panel(streams: dict, gamma: float = 0.9):
     """A gamma slider over :func:`discount_plot`."""
     import ipywidgets as w
@@ -111,7 +125,7 @@ class PolicyResult:
 
     def summary(self) -> str:
         return (f"gamma = {self.gamma:.3f}: V*(0, 0) = {self.value:.3f} after {self.iterations} sweeps; "
-                f"the greedy policy from (0, 0) goes to {self.goal}")
+                f"the greedy policy from (0, 0) {bellman.goal_phrase(self.goal)}")
 
 
 def gamma_policy(mdp, gamma: float, start=(0.0, 0.0), steps: int = 200, solution=None) -> PolicyResult:
@@ -171,7 +185,7 @@ def sweep_figure(sweep, switch: float | None = None) -> Figure:
         sel = [k for k, g in enumerate(sweep.goals) if g == goal]
         if sel:
             ax.plot(horizon[sel], sweep.values[sel], "o", color=GOAL_COLORS[goal],
-                    label=f"greedy policy goes to {goal}" if goal else "reaches no goal")
+                    label=f"greedy policy {bellman.goal_phrase(goal)}")
     ax.plot(horizon, sweep.values, color="k", lw=0.6)
     if switch is not None:
         h = 1.0 / (1.0 - switch)
@@ -188,6 +202,38 @@ def sweep_figure(sweep, switch: float | None = None) -> Figure:
     top.set_xlabel(r"$\gamma$")
     ax.legend(fontsize=8, loc="upper left")
     return fig
+
+
+@dataclass
+class SwitchStudy:
+    """A :class:`pathrl.bellman.GammaSweep` over ``gammas``, the bracket ``(low, high)`` of its first
+    G1 -> G2 change (``None`` if the sweep has none), the ``switch`` gamma found by bisection in it
+    (:func:`pathrl.bellman.switch_gamma`, ``None`` without a bracket), and the figure."""
+
+    sweep: object
+    bracket: tuple | None
+    switch: float | None
+    figure: Figure
+
+    def summary(self) -> str:
+        if self.bracket is None:
+            goals = sorted({bellman.goal_phrase(g) for g in self.sweep.goals})
+            return (f"no switch from G1 to G2 between gamma = {self.sweep.gammas[0]:.3f} and "
+                    f"{self.sweep.gammas[-1]:.3f}: the greedy policy from (0, 0) {' or '.join(goals)}")
+        low, high = self.bracket
+        return (f"the greedy policy from (0, 0) goes to G1 for gamma <= {low:.3f} and to G2 for gamma >= {high:.3f}\n"
+                f"bisection: the switch is at gamma = {self.switch:.4f}, a horizon 1/(1-gamma) of "
+                f"{1 / (1 - self.switch):.0f} steps")
+
+
+def switch_study(mdp, gammas, xtol: float = 1e-3, start=(0.0, 0.0), progress: bool = False) -> SwitchStudy:
+    """Where the optimal policy from ``start`` switches from the near goal G1 to the far goal G2: a
+    sweep of value iteration over ``gammas`` (:func:`pathrl.bellman.gamma_sweep`), then bisection to
+    ``xtol`` between the last gamma going to G1 and the first going to G2, and :func:`sweep_figure`."""
+    sweep = bellman.gamma_sweep(mdp, gammas, start=start, progress=progress)
+    bracket = sweep.switch()
+    switch = None if bracket is None else bellman.switch_gamma(mdp, *bracket, start=start, xtol=xtol)
+    return SwitchStudy(sweep, bracket, switch, sweep_figure(sweep, switch))
 
 
 # ----------------------------------------------------------------------------- the 100-step ceiling
@@ -261,7 +307,7 @@ def q_learning_plot(mdp, alpha: float = 0.3, epsilon: float = 0.1, exploring_sta
         sel = [k for k, g in enumerate(res.goals) if g == goal]
         if sel:
             ax1.plot(res.checkpoints[sel], res.greedy_values[sel], "o", color=GOAL_COLORS[goal],
-                     label=f"greedy policy goes to {goal}" if goal else "greedy policy reaches no goal")
+                     label=f"greedy policy {bellman.goal_phrase(goal)}")
     ax1.set(xlabel="training episodes (100 steps each)", ylabel="value at (0, 0) of the greedy policy",
             title=rf"Q-learning, $\alpha$ = {alpha:g}, $\epsilon$ = {epsilon:g}", ylim=(0, 1.15 * res.v_star))
     ax1.legend(fontsize=7, loc="lower right")
