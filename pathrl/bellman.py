@@ -412,10 +412,35 @@ def two_goal_grid(width: int = 7, near: int = 1, far: int = 6, start: int = 3, n
     return next_state, pay[next_state]
 
 
+def tabular_policy_iteration(next_state, rewards, gamma: float, max_iter: int = 1000) -> np.ndarray:
+    """``V*`` of a deterministic tabular MDP, exactly, by policy iteration (Sutton & Barto, Section 4.3):
+    evaluate the policy by solving ``(I - gamma P_pi) V = R_pi``, make it greedy (changing an action
+    only where another is better by more than 1e-12, so it cannot cycle on ties), until it is stable.
+    A few linear solves, whatever ``gamma``, where value iteration needs ``log(tol) / log(gamma)``
+    sweeps (about 5000 at gamma = 0.995). Same arguments as :func:`tabular_value_iteration`."""
+    gamma = check_real("gamma", gamma, low=0.0, high=1.0, high_open=True)
+    _, idx, r, _ = _check_tables(np.zeros(np.asarray(rewards).shape[0]), next_state, rewards, None)
+    n = r.shape[0]
+    rows, pol = np.arange(n), np.zeros(n, dtype=np.int64)
+    for _ in range(check_int("max_iter", max_iter, low=1)):
+        p = np.zeros((n, n))
+        np.add.at(p, (rows, idx[rows, pol]), 1.0)
+        v = np.linalg.solve(np.eye(n) - gamma * p, r[rows, pol])
+        q = r + gamma * v[idx]
+        best = q.argmax(axis=1)
+        better = q[rows, best] > q[rows, pol] + 1e-12
+        if not better.any():
+            return v
+        pol = np.where(better, best, pol)
+    warnings.warn(f"policy iteration stopped after max_iter={max_iter}", RuntimeWarning, stacklevel=2)
+    return v
+
+
 def greedy_end(next_state, rewards, gamma: float, start: int, steps: int = 200) -> int:
-    """The state where the greedy policy of :func:`tabular_value_iteration`'s ``V*`` is after
-    ``steps`` steps from ``start`` (ties go to the lowest action index)."""
-    q, _ = bellman_backup(tabular_value_iteration(next_state, rewards, gamma, tol=1e-8), next_state, rewards, gamma)
+    """The state where the greedy policy of ``V*`` is after ``steps`` steps from ``start`` (ties go
+    to the lowest action index). ``V*`` is exact (:func:`tabular_policy_iteration`), so this costs
+    the same at every ``gamma``."""
+    q, _ = bellman_backup(tabular_policy_iteration(next_state, rewards, gamma), next_state, rewards, gamma)
     s = check_int("start", start, low=0, high=q.shape[0] - 1)
     for _ in range(check_int("steps", steps, low=1)):
         s = int(np.asarray(next_state)[s, int(np.argmax(q[s]))])

@@ -252,3 +252,17 @@ def test_optimal_return_matches_a_rollout_through_the_env():
 def test_optimal_return_bad_input(kwargs, word):
     with pytest.raises(ValueError, match=word):
         b.optimal_return(**kwargs)
+
+
+def test_policy_iteration_is_value_iterations_fixed_point_at_any_gamma():
+    """The q3 reference solves each gamma exactly (policy iteration), not by thousands of sweeps."""
+    rng = np.random.default_rng(7)
+    for gamma in (0.0, 0.5, 0.9, 0.995):
+        ns, r = rng.integers(0, 15, size=(15, 3)), rng.normal(size=(15, 3))
+        np.testing.assert_allclose(b.tabular_policy_iteration(ns, r, gamma),
+                                   b.tabular_value_iteration(ns, r, gamma), atol=1e-7)
+    # the corridor's switch agrees with the pen-and-paper one, gamma^(d_far - d_near) = r_near / r_far
+    ns, r = b.two_goal_grid(12, 3, 11, 5, 1.0, 3.0)
+    assert b.tabular_switch_gamma(ns, r, 5, 11) == pytest.approx((1 / 3) ** (1 / 4), abs=1e-4)
+    with pytest.raises(ValueError, match="gamma"):
+        b.tabular_policy_iteration(ns, r, 1.0)
