@@ -42,6 +42,7 @@ Notebooks are executed with nbclient in the ``notebooks/`` folder:
     .venv/bin/python scripts/build_notebooks.py                 # build and execute all (full mode)
     .venv/bin/python scripts/build_notebooks.py 01_bellman      # one notebook
     .venv/bin/python scripts/build_notebooks.py --quick 05_pps_comparison -v   # try it quickly, write nothing
+    .venv/bin/python scripts/build_notebooks.py --quick --write 01_bellman      # store quick outputs, labelled
     .venv/bin/python scripts/build_notebooks.py --no-execute    # write cells only
     .venv/bin/python scripts/build_notebooks.py --check         # are the .ipynb cells in sync?
 
@@ -215,11 +216,17 @@ def main(argv=None) -> int:
     ap.add_argument("--no-execute", action="store_true", help="write the cells without running them")
     ap.add_argument("--quick", action="store_true",
                     help="execute in quick mode (the tests' budget) to try a notebook out; writes nothing")
+    ap.add_argument("--write", action="store_true",
+                    help="with --quick: store the quick outputs in the .ipynb (labelled 'quick (the tests' budget)' by "
+                         "its parameters cell and metadata.pathrl.mode; figures still go to a temporary folder, so the "
+                         "committed PNGs stay full mode's)")
     ap.add_argument("--check", action="store_true", help="only check that each .ipynb has its source's cells")
     ap.add_argument("--timeout", type=int, default=None,
                     help=f"seconds per cell (default: {CELL_TIMEOUT['full']} full, {CELL_TIMEOUT['quick']} quick)")
     ap.add_argument("-v", "--verbose", action="store_true", help="print each cell's run time")
     args = ap.parse_args(argv)
+    if args.write and not args.quick:
+        ap.error("--write is for --quick (a full-mode build always writes)")
     status = 0
     for src in _sources(args.names):
         target = NOTEBOOKS / f"{src.stem}.ipynb"
@@ -244,8 +251,8 @@ def main(argv=None) -> int:
                 print(f"FAILED {exc}", file=sys.stderr)
                 return 1
             print(f"  {time.perf_counter() - t0:.1f} s")
-            if args.quick:
-                print(f"  {target.name} ran in quick mode; not written (stored outputs are full mode)")
+            if args.quick and not args.write:
+                print(f"  {target.name} ran in quick mode; not written (stored outputs are full mode; --write stores them)")
                 continue
         nbformat.validate(nb)
         nbformat.write(nb, target)

@@ -33,7 +33,6 @@ from IPython.display import Markdown, display
 from pathrl.analysis.figures import save_figure
 from pathrl.config import budget, mode_label
 from pathrl.experiments import path_following as pf
-from pathrl.experiments import saved_runs
 from pathrl.rl import objectives
 from pathrl.rl.advantages import gae
 from pathrl.widgets import ppo_panels as pp
@@ -144,8 +143,7 @@ pp.clip_panel(epsilon=0.2)
 # ratio has moved the wrong way (left panel, $r_t < 1$ for a good action; right panel, $r_t > 1$ for a bad one),
 # the unclipped term is kept, so the update can still undo a bad step. Move $\epsilon$ (above): at $\epsilon = 0$ each
 # update may barely change the policy; a large $\epsilon$ brings back the unconstrained surrogate.
-
-# %% [markdown]
+#
 # ## 3. DDPG's actor-critic update
 #
 # DDPG learns a deterministic actor $\mu_\phi(s)$ and a critic $Q_w(s, a)$ from transitions $(s, a, r, s')$
@@ -222,19 +220,10 @@ print(update.summary())
 # epoch. This live run is small (quick mode: 100 steps per epoch; otherwise 400); the full runs come below.
 
 # %%
-runs = {}
-for algo in ("ppo", "ddpg"):
-    runs[algo] = r = pf.train_run(algo, "path", curriculum=True, seed=0, progress=True, **live)
-    print(f"{algo.upper()}: {r['train_steps']} steps, {r['ms_per_step']:.1f} ms of CPU per step; evaluation: "
-          f"path covered {r['metrics_random']['completion']:.2f} (random), {r['metrics_star']['completion']:.2f} (star)")
-
-# %%
-fig = pp.reward_curves_figure(
-    {algo.upper(): {"curriculum, seed 0": runs[algo]["epoch_reward_per_step"][None]} for algo in runs},
-    warmup_epochs=pf.WARMUP_EPOCHS, lookahead=pf.ENV_KWARGS["lookahead"],
-    title=f"live run: {live['epochs']} epochs of {live['steps_per_epoch']} steps")
-save_figure(fig, "03_reward_curves_live")
-fig
+live_run = pp.live_runs(live, algos=("ppo", "ddpg"), seed=0)  # trains both, then draws their curves
+print(live_run.summary())
+save_figure(live_run.figure, "03_reward_curves_live")
+live_run.figure
 
 # %% [markdown]
 # PPO collects 2048 steps (SB3's `n_steps`) before each update, so a short live run gives it only a few updates;
@@ -247,17 +236,12 @@ fig
 
 # %%
 configs = [pf.Config("ppo", "path", True), pf.Config("ddpg", "path", True), pf.Config("ppo", "path", True, scale=5)]
-full = saved_runs.find_configs(configs)
-print("committed:", "; ".join(f"{c.label}: {len(rs)} seeds of {rs[0]['train_steps']} steps" for c, rs in full.items())
-      or "nothing yet (run `pathrl reproduce path-following`)")
-if full:
-    curves = {c.label: {"training episodes": np.stack([r["epoch_reward_per_step"] for r in rs]),
-                        "deterministic policy": np.stack([r["epoch_det_reward_per_step"] for r in rs])}
-              for c, rs in full.items()}
-    fig = pp.reward_curves_figure(curves, warmup_epochs=pf.WARMUP_EPOCHS, lookahead=pf.ENV_KWARGS["lookahead"],
-                                  title="committed full runs (results/path_following)")
-    save_figure(fig, "03_reward_curves_full")
-    display(fig, Markdown(pp.metrics_markdown(saved_runs.results_of(full, ["path"]), list(full))))
+committed = pp.committed_runs(configs)  # loaded from results/path_following, not retrained
+print(committed.summary())
+full = committed.runs
+if committed.figure is not None:
+    save_figure(committed.figure, "03_reward_curves_full")
+    display(committed.figure, Markdown(committed.metrics))
 
 # %% [markdown]
 # The dashed line is the per-step peak $10 + \pi$ of Eq. 9: facing the target, closer than $1/\sqrt{10}$, not

@@ -118,18 +118,14 @@ pp.rrt_panel(max_steps, seed=0)
 # $10^5$ env steps) without and with exploring starts (ES), and of PPS (an LQR-RRT of $10^5$ steps, then as many SAC gradient steps
 # on its data as online SAC makes). That takes hours, so the notebook loads its committed results from `results/exploration/`
 # instead of training. The reproduction is resumable and writes each run when it finishes; here is what is there now, and our
-# coverage beside the paper's Table 2 (ours: mean ± standard deviation over the runs, [number of runs]):
+# coverage beside the paper's Table 2 (ours: mean ± standard deviation over the runs, [number of runs]), then the occupancy heatmap
+# of each method: the visits of all its runs summed over the bins of the coverage (empty bins are white). Compare where the deep-RL
+# agents without exploring starts go with where the tree goes.
 
 # %%
 full = exploration_runs.load_comparison()
 print(full.status())
-pp.coverage_table(full)
-
-# %% [markdown]
-# The occupancy heatmap of each method: the visits of all its runs summed over the bins of the coverage (empty bins are white). Compare
-# where the deep-RL agents without exploring starts go with where the tree goes.
-
-# %%
+display(pp.coverage_table(full))
 fig = pp.occupancy_figure(full)
 save_figure(fig, "05_occupancy_committed")
 fig
@@ -141,13 +137,7 @@ fig
 # training, 10 learning episodes apart (for PPS, at checkpoints as far apart in gradient steps). The ceiling is the best possible
 # 100-step return from $(0, 0)$, found by finite-horizon dynamic programming in notebook 01:
 # $V_{100} = 0$, $V_t(s) = \max_a [R(s, a) + V_{t+1}(s')]$, on a fine grid.
-
-# %%
-# NBVAL_CHECK_OUTPUT
-ceiling = optimal_return(start=(0.0, 0.0), horizon=100)
-print(f"optimal 100-step return from (0, 0): {ceiling:.2f}; sitting at G1 for all 100 steps would earn at most 100")
-
-# %% [markdown]
+#
 # The box plots of the run scores with the ceiling, and where each run ends: a run "reaches G2" when at least half of its evaluation
 # episodes end within 0.5 of $G_2$. In the table, "settled by episode" is when a run's learning returns levelled off (the median over
 # its runs; a run of $10^5$ env steps has 1000 training episodes; an agent that has settled at a goal stops exploring), "short of goal" how far from its
@@ -157,6 +147,11 @@ print(f"optimal 100-step return from (0, 0): {ceiling:.2f}; sitting at G1 for al
 # runs is itself a noisy number, so each median claim also gives the difference of the two medians with a 95% bootstrap interval
 # (`pathrl.analysis.evaluation.median_difference_interval`: resample each method's runs, recompute the difference, many times). When
 # the interval includes 0, another draw of seeds could reverse the claim. Every run, seed by seed: `results/exploration/runs.md`.
+
+# %%
+# NBVAL_CHECK_OUTPUT
+ceiling = optimal_return(start=(0.0, 0.0), horizon=100)
+print(f"optimal 100-step return from (0, 0): {ceiling:.2f}; sitting at G1 for all 100 steps would earn at most 100")
 
 # %%
 import pandas as pd
@@ -236,7 +231,28 @@ else:
 # %% [markdown]
 # The critic climbs slowly and stays far below $V^*(s_0)$; the policy heads for $G_1$, then for $G_2$, and then a jump in the
 # critic turns it round: it drives into the left wall and ends near the start. Online SAC meets the same errors with fresh data
-# from its own policy. Our two extensions of PPS are in `pathrl reproduce exploration --extensions`: "PPS, SB3 nets" trains
+# from its own policy.
+#
+# Is the budget the problem? The ablation `pps_budget` (`pathrl reproduce exploration --ablation pps_budget`) trains one PPS run
+# per seed, on the reproduction's tree of that seed, for $10^6$ gradient steps, ten times the paper's, and probes it every 1000 steps:
+# one deterministic episode from $(0, 0)$ and the critic's $Q(s_0, \pi(s_0))$; every $10^4$ steps it also runs the policy for 1000
+# steps and sums its discounted rewards, the value the critic *should* hold for that policy (a Monte-Carlo return). Each budget is
+# scored as Figure 3 scores a run (10 evaluations, here 1000 gradient steps apart), and so is the stop of a budget rule that ends
+# training once $Q(s_0)$ changes by less than 1% over $10^4$ steps (`pathrl.rl.pps.critic_settled_step`). Two things to read off:
+# does the score rise with the budget (then PPS's $10^5$ steps leave it undertrained), and does the critic's line meet its dots
+# (then the critic knows what its policy earns)?
+
+# %%
+from pathrl.analysis import pps_budget
+
+sweep = pps_budget.budget_study(ceiling=ceiling)  # reads results/exploration/ablations/pps_budget; trains nothing
+print(sweep.summary())
+if sweep.figure is not None:
+    save_figure(sweep.figure, "05_pps_budget")
+    display(sweep.figure)
+
+# %% [markdown]
+# Our two extensions of PPS are in `pathrl reproduce exploration --extensions`: "PPS, SB3 nets" trains
 # the offline critic with SB3's bigger networks and batches, and "PPS + fine-tuning" lets it act and correct itself online
 # afterwards (with $10^5$ more env steps, twice the interaction of the others). Each has a control: "SAC, SB3 nets", online
 # SAC with the same bigger networks, tells the planner's data from the networks, and "SAC, twice the steps", online SAC for
@@ -271,7 +287,8 @@ fig
 #
 # What the committed runs add (section 5's verdict and claims): coverage and *where* a policy goes are PPS's, since most PPS runs end at
 # $G_2$ and no run of SAC from $(0, 0)$ does; the *return* is not, at the paper's settings, because PPS's SAC is trained offline on
-# data its policy never collected, with a critic that its gradient budget leaves short of the values it needs (section 6). Exploration
+# data its policy never collected: at the paper's budget its critic is far below the values it needs (section 6's trace), and
+# the budget ablation measures whether more gradient steps close the gap. Exploration
 # decides which goal the data show the learner; the learner still has to learn from them. The extensions test the two remedies one at
 # a time against their controls: bigger networks and batches for the offline critic, and online fine-tuning after it.
 #

@@ -259,6 +259,71 @@ def metrics_markdown(results: dict, configs) -> str:
     return "\n\n".join(parts)
 
 
+@dataclass
+class LiveRuns:
+    """Short live runs of :func:`pathrl.experiments.path_following.train_run` (``runs``: ``{algo:
+    result}``) with the paper's curriculum, and their Figure-3 curves (``figure``)."""
+
+    runs: dict
+    figure: Figure
+
+    def summary(self) -> str:
+        return "\n".join(
+            f"{algo.upper()}: {r['train_steps']} steps, {r['ms_per_step']:.1f} ms of CPU per step; evaluation: "
+            f"path covered {r['metrics_random']['completion']:.2f} (random), {r['metrics_star']['completion']:.2f} (star)"
+            for algo, r in self.runs.items())
+
+
+def live_runs(live: dict, algos=("ppo", "ddpg"), seed: int = 0, progress: bool = True) -> LiveRuns:
+    """Train each of ``algos`` on ``UnicyclePath-v0`` with the curriculum for the budget ``live``
+    (:func:`~pathrl.experiments.path_following.train_run`'s keyword arguments: ``steps_per_epoch``,
+    ``epochs``, ...) and draw their epoch reward curves side by side (:func:`reward_curves_figure`)."""
+    from pathrl.experiments import path_following as pf
+
+    if not isinstance(live, dict) or "steps_per_epoch" not in live or "epochs" not in live:
+        raise ValueError("live must be a dict of train_run's budget, with steps_per_epoch and epochs")
+    runs = {algo: pf.train_run(algo, "path", curriculum=True, seed=seed, progress=progress, **live) for algo in algos}
+    fig = reward_curves_figure({algo.upper(): {f"curriculum, seed {seed}": r["epoch_reward_per_step"][None]}
+                                for algo, r in runs.items()},
+                               warmup_epochs=live.get("warmup_epochs", pf.WARMUP_EPOCHS), lookahead=pf.ENV_KWARGS["lookahead"],
+                               title=f"live run: {live['epochs']} epochs of {live['steps_per_epoch']} steps")
+    return LiveRuns(runs, fig)
+
+
+@dataclass
+class CommittedRuns:
+    """The committed full runs of the path-following reproduction (``runs``: ``{config: [result, ...]}``,
+    :func:`pathrl.experiments.saved_runs.find_configs`), their curves (``figure``: training episodes and
+    the deterministic policy, per configuration) and their evaluation tables (``metrics``, markdown);
+    ``figure`` and ``metrics`` are None when nothing is committed."""
+
+    runs: dict
+    figure: Figure | None
+    metrics: str | None
+
+    def summary(self) -> str:
+        return "committed: " + ("; ".join(f"{c.label}: {len(rs)} seeds of {rs[0]['train_steps']} steps"
+                                          for c, rs in self.runs.items())
+                                or "nothing yet (run `pathrl reproduce path-following`)")
+
+
+def committed_runs(configs, folder=None) -> CommittedRuns:
+    """The committed runs of ``configs`` (:class:`pathrl.experiments.path_following.Config`) in
+    ``folder`` (default: the committed results), drawn as the paper's Figure 3 (loaded, not retrained)."""
+    from pathrl.experiments import path_following as pf
+    from pathrl.experiments import saved_runs
+
+    full = saved_runs.find_configs(configs, folder)
+    if not full:
+        return CommittedRuns(full, None, None)
+    curves = {c.label: {"training episodes": np.stack([r["epoch_reward_per_step"] for r in rs]),
+                        "deterministic policy": np.stack([r["epoch_det_reward_per_step"] for r in rs])}
+              for c, rs in full.items()}
+    fig = reward_curves_figure(curves, warmup_epochs=pf.WARMUP_EPOCHS, lookahead=pf.ENV_KWARGS["lookahead"],
+                               title="committed full runs (results/path_following)")
+    return CommittedRuns(full, fig, metrics_markdown(saved_runs.results_of(full, ["path"]), list(full)))
+
+
 # ----------------------------------------------------------------------------- the exit trap, measured
 def warmup_exits(runs, warmup_fraction: float = 15 / 40) -> dict:
     """How the warm-up episodes of committed path-following runs ended (``epoch_left_field`` and

@@ -1,0 +1,60 @@
+"""PPS's critic against its gradient budget (notebook 05): the plot and summary of the ablation
+``pps_budget``, on runs made here in quick mode by the ablation itself."""
+
+import json
+
+import pytest
+from matplotlib.figure import Figure
+
+from pathrl.analysis import pps_budget
+
+
+@pytest.fixture(scope="module")
+def folder(tmp_path_factory):
+    from pathrl.experiments.exploration_ablations import reproduce_ablation
+
+    out = tmp_path_factory.mktemp("pps_budget")
+    reproduce_ablation("pps_budget", quick=True, out=out, steps=300, progress=False)
+    return out
+
+
+def test_reads_the_ablations_runs_and_only_those(folder):
+    runs = pps_budget.load_budget_runs(folder)
+    assert [r["seed"] for r in runs] == [0]  # one seed in quick mode; the control's file beside it is not a run
+    assert any(p.name.startswith("pps-") for p in folder.iterdir())
+    study = pps_budget.budget_study(folder, ceiling=115.4)
+    assert study.budgets == [30, 60, 120]
+    r = runs[0]
+    assert study.score_at(120) == [pytest.approx(r["scores"]["120"]["score"])]
+    text = study.summary()
+    assert text.count("score median") == 4  # three budgets and the rule's stop
+    assert f"the budget rule's stop ({r['rule_step']:,})" in text and "Q(s0) median" in text
+
+
+def test_the_figure_draws_score_critic_and_monte_carlo_return_against_gradient_steps(folder):
+    study = pps_budget.budget_study(folder, ceiling=115.4)
+    fig = study.figure
+    assert isinstance(fig, Figure) and len(fig.axes) == 2
+    top, bottom = fig.axes
+    assert top.get_xscale() == "log"
+    trace = study.runs[0]["trace"]
+    q_line = next(ln for ln in bottom.get_lines() if ln.get_label() == "seed 0: Q(s0, pi(s0))")
+    assert list(q_line.get_ydata()) == pytest.approx([t["q_s0"] for t in trace])
+    mc = next(ln for ln in bottom.get_lines() if ln.get_label() == "seed 0: Monte-Carlo return")
+    assert list(mc.get_ydata()) == pytest.approx([t["mc_return"] for t in trace if "mc_return" in t])
+    scores = next(ln for ln in top.get_lines() if ln.get_label() == "seed 0: score at each budget")
+    assert list(scores.get_xdata()) == [30, 60, 120]
+    assert any("optimal 100-step return 115.4" == ln.get_label() for ln in top.get_lines())
+
+
+def test_without_runs_it_says_so_plainly_and_draws_nothing(tmp_path):
+    study = pps_budget.budget_study(tmp_path / "absent")
+    assert study.runs == [] and study.figure is None
+    assert "no runs of the ablation pps_budget" in study.summary()
+    assert "pathrl reproduce exploration --ablation pps_budget" in study.summary()
+    (tmp_path / "broken").mkdir()
+    (tmp_path / "broken" / "pps_budget-s00.json").write_text("{not json")
+    (tmp_path / "broken" / "pps_budget-s01.json").write_text(json.dumps({"seed": 1, "trace": []}))
+    assert pps_budget.load_budget_runs(tmp_path / "broken") == []
+    with pytest.raises(ValueError, match="runs"):
+        pps_budget.budget_figure([])
