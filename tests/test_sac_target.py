@@ -48,3 +48,12 @@ def test_temperature_moves_towards_the_target_entropy():
 def test_bad_arguments_name_the_parameter(call, match):
     with pytest.raises(ValueError, match=match):
         call()
+
+
+def test_temperature_panel_says_what_the_target_entropy_costs_in_reward():
+    """The panel's consequence: a higher target entropy keeps the policy wider and costs reward,
+    E[-a^2] = -alpha / 2 for the soft-optimal Gaussian of variance alpha / 2."""
+    narrow = pp.temperature_tuning(lr=0.05, target_entropy=-2.0, steps=300)
+    wide = pp.temperature_tuning(lr=0.05, target_entropy=0.0, steps=300)
+    assert f"E[-a^2] = {-narrow.alphas[-1] / 2:.4f}" in narrow.summary()
+    assert -wide.alphas[-1] / 2 < -narrow.alphas[-1] / 2 < 0

@@ -190,3 +190,33 @@ def test_find_configs_keeps_what_is_there_and_results_of_adds_the_tracker(tmp_pa
     res = results_of(found, ("path", "pid"), tmp_path)
     assert sorted(res) == ["classical-path", "ddpg-path-curriculum-s0", "ddpg-path-curriculum-s1"]
     assert results_of({}, (), tmp_path) == {}
+
+
+def test_clip_learning_ties_epsilon_to_how_far_and_how_well_a_learner_moves():
+    """The clip panel's consequence: the clip bounds each update (smaller KL than without it),
+    epsilon = 0 barely learns, and the same arguments give the same numbers."""
+    mid, none = pp.clip_learning(0.2), pp.clip_learning(0.0)
+    clipped, free = "clip, epsilon = 0.20", "no clip"
+    assert mid.kl[clipped] < 0.5 * mid.kl[free]
+    assert none.kl["clip, epsilon = 0.00"] < mid.kl[clipped]
+    assert none.curves["clip, epsilon = 0.00"][-1] < mid.curves[clipped][-1] - 0.05  # slow learning at epsilon 0
+    assert mid.curves[clipped][0] == pytest.approx(0.6)  # uniform over arms worth 1, 0.8 and 0
+    assert mid.wrong[clipped] <= mid.wrong[free]
+    again = pp.clip_learning(0.2)
+    np.testing.assert_array_equal(again.curves[clipped], mid.curves[clipped])
+    assert "KL" in mid.summary() and "off the best arm" in mid.summary()
+    assert isinstance(mid.figure, Figure) and len(mid.figure.axes) == 2
+    with pytest.raises(ValueError, match="arm_means"):
+        pp.clip_learning(0.2, arm_means=(1.0,))
+    with pytest.raises(ValueError, match="epsilon"):
+        pp.clip_learning(1.0)
+
+
+def test_live_and_committed_runs_refuse_bad_input_and_say_when_nothing_is_committed(tmp_path):
+    with pytest.raises(ValueError, match="live"):
+        pp.live_runs({"epochs": 2})
+    from pathrl.experiments import path_following as pf
+
+    empty = pp.committed_runs([pf.Config("ppo", "path", True)], folder=tmp_path)
+    assert empty.figure is None and empty.metrics is None
+    assert "nothing yet" in empty.summary()

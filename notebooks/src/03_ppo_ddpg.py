@@ -142,7 +142,11 @@ pp.clip_panel(epsilon=0.2)
 # The $\min$ makes the objective *pessimistic*: clipping only ever removes improvement, never a loss. When the
 # ratio has moved the wrong way (left panel, $r_t < 1$ for a good action; right panel, $r_t > 1$ for a bad one),
 # the unclipped term is kept, so the update can still undo a bad step. Move $\epsilon$ (above): at $\epsilon = 0$ each
-# update may barely change the policy; a large $\epsilon$ brings back the unconstrained surrogate.
+# update may barely change the policy; a large $\epsilon$ brings back the unconstrained surrogate. Under the objective, the panel
+# shows what that does to a learner (`pp.clip_learning`): 60 PPO learners on a noisy three-armed bandit, each update 10 epochs
+# of gradient ascent on one batch of 16 samples, as PPO reuses a batch, with your $\epsilon$ and without the clip, on the same random
+# numbers. At $\epsilon = 0.2$ an update moves the policy about a fifth as far (in KL) as without the clip, and fewer runs settle on
+# a worse arm (0% against 10% of the 60); at $\epsilon = 0$ the policy barely moves and learning is slow.
 #
 # ## 3. DDPG's actor-critic update
 #

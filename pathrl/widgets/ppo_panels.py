@@ -74,13 +74,111 @@ def clip_objective(epsilon: float = 0.2, advantage: float = 1.0, r_max: float = 
     return ClipResult(eps, adv, values, 1.0 + eps, 1.0 - eps, fig)
 
 
+def _softmax(logits: np.ndarray) -> np.ndarray:
+    e = np.exp(logits - logits.max(axis=-1, keepdims=True))
+    return e / e.sum(axis=-1, keepdims=True)
+
+
+def _clip_runs(eps: float, arm_means: np.ndarray, runs: int, iterations: int, batch: int, epochs: int, lr: float,
+               noise: float, seed: int):
+    """``runs`` independent PPO-clip learners on a bandit (softmax policies, vectorised over runs):
+    the policies' expected reward after each update (runs, iterations + 1), the KL divergence
+    KL(pi_old || pi_new) of each update (runs, iterations) and the final policies (runs, K)."""
+    rng = np.random.default_rng(seed)
+    k = arm_means.size
+    logits, rows = np.zeros((runs, k)), np.arange(runs)[:, None]
+    p = _softmax(logits)
+    expected, kl = [p @ arm_means], []
+    for _ in range(iterations):
+        p_old = p
+        a = (rng.random((runs, batch))[..., None] > np.cumsum(p_old, axis=1)[:, None, :]).sum(-1).clip(max=k - 1)
+        reward = arm_means[a] + noise * rng.normal(size=(runs, batch))
+        adv = reward - reward.mean(axis=1, keepdims=True)  # the batch mean as the baseline
+        onehot = np.eye(k)[a]
+        for _ in range(epochs):  # epochs of full-batch gradient ascent on L^CLIP (Eq. 16)
+            p = _softmax(logits)
+            ratio = p[rows, a] / p_old[rows, a]
+            live = ~(((adv > 0) & (ratio > 1 + eps)) | ((adv < 0) & (ratio < 1 - eps)))  # not in a flat part
+            grad = ((adv * ratio * live)[..., None] * (onehot - p[:, None, :])).mean(axis=1)  # d(r A)/d logits
+            logits = logits + lr * grad
+        p = _softmax(logits)
+        expected.append(p @ arm_means)
+        kl.append(np.sum(p_old * np.log(p_old / p), axis=1))
+    return np.array(expected).T, np.array(kl).T, p
+
+
+@dataclass
+class ClipLearning:
+    """What epsilon does to learning: PPO-clip against the unclipped surrogate on a noisy bandit.
+    ``curves[name]`` is the mean expected reward of the policy after each update over the runs,
+    ``kl[name]`` the mean KL(pi_old || pi_new) of one update, ``wrong[name]`` the share of runs whose
+    final policy puts less than half its probability on the best arm."""
+
+    epsilon: float
+    arm_means: np.ndarray
+    curves: dict
+    kl: dict
+    wrong: dict
+    figure: Figure
+
+    def summary(self) -> str:
+        parts = [f"{name}: earns {self.curves[name][-1]:.3f} after {len(self.curves[name]) - 1} updates (best arm "
+                 f"{self.arm_means.max():g}), KL {self.kl[name]:.4f} per update, {100 * self.wrong[name]:.0f}% of runs "
+                 "end off the best arm" for name in self.curves]
+        return "learning on the bandit: " + "; ".join(parts)
+
+
+def clip_learning(epsilon: float = 0.2, arm_means=(1.0, 0.8, 0.0), runs: int = 60, iterations: int = 30,
+                  batch: int = 16, epochs: int = 10, lr: float = 0.5, noise: float = 1.0, seed: int = 0) -> ClipLearning:
+    """The consequence of Eq. 16's clip for learning: ``runs`` PPO learners (softmax policy over
+    the arms of a bandit with ``arm_means`` and Gaussian reward noise ``noise``; each update samples
+    ``batch`` actions, takes the batch mean as baseline and makes ``epochs`` gradient steps of size
+    ``lr`` on L^CLIP, as PPO reuses a batch for several epochs) with ``epsilon``, beside the same
+    learners without the clip (the surrogate r A of Eq. 15 without its KL term), on the same random
+    numbers. Many epochs on one noisy batch let the unclipped surrogate move the policy far on
+    noise; the clip bounds each update (Schulman et al. 2017, Section 3). Seeded."""
+    eps = check_real("epsilon", epsilon, low=0.0, high=1.0, high_open=True)
+    means = np.asarray(arm_means, dtype=np.float64)
+    if means.ndim != 1 or means.size < 2 or not np.all(np.isfinite(means)):
+        raise ValueError(f"arm_means must be at least two finite numbers, got {arm_means!r}")
+    runs, iterations = check_int("runs", runs, low=1), check_int("iterations", iterations, low=1)
+    batch, epochs = check_int("batch", batch, low=2), check_int("epochs", epochs, low=1)
+    lr, noise = check_real("lr", lr, low=0.0, low_open=True), check_real("noise", noise, low=0.0)
+    curves, kls, wrong = {}, {}, {}
+    for name, e in ((f"clip, epsilon = {eps:.2f}", eps), ("no clip", np.inf)):
+        expected, kl, final = _clip_runs(e, means, runs, iterations, batch, epochs, lr, noise, seed)
+        curves[name], kls[name] = expected.mean(axis=0), float(kl.mean())
+        wrong[name] = float(np.mean(final[:, int(np.argmax(means))] < 0.5))
+        kls[name + " (per update)"] = kl.mean(axis=0)
+    fig = Figure(figsize=(10, 3.4), layout="constrained")
+    ax1, ax2 = fig.subplots(1, 2)
+    for (name, curve), color in zip(curves.items(), ("tab:red", "0.4")):
+        ax1.plot(np.arange(curve.size), curve, color=color, lw=2 if color == "tab:red" else 1.2,
+                 label=f"{name} ({100 * wrong[name]:.0f}% of runs end off the best arm)")
+        ax2.plot(np.arange(1, curve.size), kls[name + " (per update)"], color=color, label=name)
+    ax1.axhline(means.max(), color="k", ls="--", lw=0.8, label=f"best arm ({means.max():g})")
+    ax1.set(xlabel=f"updates (each: {batch} samples, {epochs} epochs)", ylabel="expected reward of the policy",
+            title=f"PPO on a noisy {means.size}-armed bandit, mean of {runs} runs")
+    ax1.legend(fontsize=7, loc="lower right")
+    ax2.set_yscale("log")
+    ax2.set(xlabel="update", ylabel=r"KL($\pi_{old}$ || $\pi_{new}$)", title="how far one update moves the policy")
+    ax2.legend(fontsize=7)
+    kls = {k: v for k, v in kls.items() if not k.endswith("(per update)")}
+    return ClipLearning(eps, means, curves, kls, wrong, fig)
+
+
 def clip_panel(epsilon: float = 0.2):
-    """An epsilon slider over :func:`clip_objective`."""
+    """An epsilon slider over :func:`clip_objective` (the objective's shape) and its consequence,
+    :func:`clip_learning` (how a PPO learner does with that epsilon, against no clip)."""
     import ipywidgets as w
+
+    def update(epsilon):
+        show(clip_objective(epsilon))
+        show(clip_learning(epsilon))
 
     slider = w.FloatSlider(value=epsilon, min=0.0, max=0.6, step=0.01, readout_format=".2f",
                            continuous_update=False, description="epsilon")
-    return panel(lambda epsilon: show(clip_objective(epsilon)), epsilon=slider)
+    return panel(update, epsilon=slider)
 
 
 # ----------------------------------------------------------------------------- DDPG's soft update
@@ -135,15 +233,6 @@ def soft_update_plot(tau: float = 0.005, steps: int = 800, period: int = 200) ->
     ax.set_ylim(-0.9, 1.75)
     ax.legend(fontsize=8, loc="upper center", ncols=2)
     return SoftUpdateResult(tau, online, target, lag(0.63), lag(0.95), fig)
-
-
-def soft_update_panel(tau: float = 0.005):
-    """A log-scale tau slider over :func:`soft_update_plot`."""
-    import ipywidgets as w
-
-    slider = w.FloatLogSlider(value=tau, base=10, min=-3.5, max=0, step=0.1, readout_format=".4f",
-                              continuous_update=False, description="tau")
-    return panel(lambda tau: show(soft_update_plot(tau)), tau=slider)
 
 
 # ----------------------------------------------------------------------------- DDPG's update on real data

@@ -342,7 +342,9 @@ class TemperatureTuning:
     def summary(self) -> str:
         return (f"lr = {self.lr:g}, target entropy {self.target_entropy:g}: after {len(self.alphas)} steps alpha = "
                 f"{self.alphas[-1]:.4f} (the value that gives the target entropy: {self.alpha_star:.4f}), the policy's "
-                f"entropy {self.entropies[-1]:.3f}; the policy's standard deviation is {np.sqrt(self.alphas[-1] / 2):.3f}")
+                f"entropy {self.entropies[-1]:.3f}; the policy's standard deviation is {np.sqrt(self.alphas[-1] / 2):.3f}, "
+                f"so it earns E[-a^2] = {-self.alphas[-1] / 2:.4f} per step where the deterministic optimum earns 0: "
+                "the reward paid for the target entropy")
 
 
 def temperature_tuning(lr: float = 0.05, target_entropy: float = -1.0, steps: int = 300, batch: int = 64,
