@@ -58,3 +58,13 @@ def test_without_runs_it_says_so_plainly_and_draws_nothing(tmp_path):
     assert pps_budget.load_budget_runs(tmp_path / "broken") == []
     with pytest.raises(ValueError, match="runs"):
         pps_budget.budget_figure([])
+
+
+def test_the_missing_message_names_the_folder_inside_the_checkout_relatively():
+    from pathrl.resources import checkout
+
+    repo = checkout()
+    if repo is None:
+        pytest.skip("not a checkout")
+    study = pps_budget.budget_study(repo / "results" / "no-such-ablation")
+    assert "in results/no-such-ablation:" in study.summary() and str(repo) not in study.summary()

@@ -69,7 +69,7 @@ class BudgetStudy:
 
     def summary(self) -> str:
         if not self.runs:
-            return (missing_results(self.folder, "runs of the ablation pps_budget (PPS's critic against its gradient "
+            return (missing_results(_shown(self.folder), "runs of the ablation pps_budget (PPS's critic against its gradient "
                                     "budget)", COMMAND) + "; this cell draws them once they are committed")
         seeds = ", ".join(str(r["seed"]) for r in self.runs)
         lines = [f"{len(self.runs)} run(s) of PPS (seeds {seeds}), trained offline to {max(self.budgets):,} gradient "
@@ -81,6 +81,18 @@ class BudgetStudy:
         stops = ", ".join(f"{r['rule_step']:,}" for r in self.runs)
         lines.append("  " + _row(f"the budget rule's stop ({stops})", rule))
         return "\n".join(lines)
+
+
+def _shown(folder: Path) -> Path:
+    """``folder`` as a reader should see it: relative to the checkout when inside it (a stored
+    notebook names ``results/...``, not this machine's path), else as it is."""
+    from pathrl.resources import checkout
+
+    repo = checkout()
+    try:
+        return folder.resolve().relative_to(repo) if repo is not None else folder
+    except ValueError:
+        return folder
 
 
 def _row(label: str, picks: list[dict]) -> str:
