@@ -106,7 +106,7 @@ def test_metrics_markdown_two_tables_mean_over_seeds():
 
 def test_panels_build_headless():
     assert pp.clip_panel(0.3).kwargs == {"epsilon": 0.3}
-    assert pp.soft_update_panel(0.01).kwargs["tau"] == pytest.approx(0.01)
+    assert pp.target_network_panel(0.01).kwargs["tau"] == pytest.approx(0.01)
 
 
 def _fake_run(algo, env, curriculum, seed, steps):
