@@ -90,3 +90,18 @@ def test_rotation_penalty_study_tiny_budget():
     assert "mean |omega|" in study.table()
     again = rp.rotation_penalty_study(**TINY)
     assert again.rows == study.rows  # seeded == deterministic
+
+
+def test_u_turn_ties_eq9s_terms_to_the_exit_trap():
+    """The Eq. 9 panel's consequence: under the full reward a U-turn to a target behind earns less
+    than the 0 of leaving the field; without R_rotation it pays. Every step is Eq. 9 of the pose."""
+    full = rp.u_turn()
+    assert full.leaving_pays and full.cost < -30 and full.negative_steps >= 8
+    assert full.rewards[0] == pytest.approx(-np.pi - 1.0 - 2.0, abs=0.2)  # target behind: -pi, cos = -1, |omega| = 2
+    assert full.rewards[-1] > 0 and len(full.rewards) < 100  # it reaches the target, facing it
+    calm = rp.u_turn(rotation=False)
+    assert not calm.leaving_pays and calm.cost > full.cost
+    assert "exit trap" in full.summary() and "no exit trap" in calm.summary()
+    assert full.discounted == pytest.approx(np.sum(0.99 ** np.arange(full.rewards.size) * full.rewards))
+    with pytest.raises(ValueError, match="behind"):
+        rp.u_turn(behind=0.0)

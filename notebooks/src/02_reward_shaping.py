@@ -98,7 +98,12 @@ eq9.figure
 # origin, facing right), with the zero contour in black and the $\pm 45°$ rays dotted. Right, the three
 # terms against $\theta$ at $d_{goal} = 1$. Try in the widget: switch off $R_{direction}$ (a far target ahead is
 # then worth almost nothing, so there is little pull from afar); set $\omega = 2$ (turning at full rate costs 2
-# per step, and shrinks the positive region); make $\alpha$ small (closing in stops paying).
+# per step, and shrinks the positive region); make $\alpha$ small (closing in stops paying). Under the map, the panel scores
+# what your reward does to a learner (`rp.u_turn`): the robot's target is 1 m behind it, as when a target jumps ahead along
+# a path the robot has overshot; it turns round at full rate and drives to the target. Under the full Eq. 9 the turn costs
+# about 67 over 14 steps of negative reward, and the 23 steps to the target earn about -6 in all, less than the 0 of leaving
+# the field, which ends the episode without penalty. An agent that has not yet learned what it earns after the target does
+# better by leaving: the exit trap of notebook 03. Switch off $R_{rotation}$ and the same manoeuvre earns about +29.
 
 # %%
 rp.eq9_panel()

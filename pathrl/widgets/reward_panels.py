@@ -221,12 +221,78 @@ def eq9_map(alpha: float = ALPHA, direction: bool = True, distance: bool = True,
     return Eq9Result(alpha, ahead, behind, hi, float(np.mean(R > 0)), fig)
 
 
+@dataclass
+class UTurn:
+    """The consequence of Eq. 9 for the exit trap: a robot whose target is ``distance`` m straight
+    behind it turns round at full rate and drives to it. ``rewards`` per step; ``cost`` is the sum
+    of the rewards before the first positive one (the price of the turn), ``returns`` the whole
+    manoeuvre's return, undiscounted and discounted at ``gamma``, against the 0 that leaving the
+    field earns when it ends the episode without penalty (``on_leave="terminate"``)."""
+
+    rewards: np.ndarray
+    negative_steps: int
+    cost: float
+    total: float
+    discounted: float
+    gamma: float
+
+    @property
+    def leaving_pays(self) -> bool:
+        """True when ending the episode (return 0) beats the turn, discounted: the exit trap's incentive."""
+        return self.discounted < 0.0
+
+    def summary(self) -> str:
+        verdict = ("an agent that does not yet expect to earn anything after the target (early in training) is better "
+                   "off leaving the field, which ends the episode at 0: the exit trap" if self.leaving_pays
+                   else "even the manoeuvre alone beats leaving the field (0): no exit trap from this reward")
+        return (f"a target 1 m behind: the turn costs {-self.cost:.1f} over {self.negative_steps} steps of negative "
+                f"reward; the {len(self.rewards)} steps to the target earn {self.total:.1f} ({self.discounted:.1f} "
+                f"discounted at gamma = {self.gamma:g}), so {verdict}")
+
+
+def u_turn(alpha: float = ALPHA, direction: bool = True, distance: bool = True, rotation: bool = True,
+           behind: float = 1.0, gamma: float = 0.99, dt: float = 0.1, turn_rate: float = 2.0,
+           speeds=(0.2, 1.0), reach: float = 0.2, max_steps: int = 100) -> UTurn:
+    """A scripted U-turn scored by Eq. 9 (with the flags of :func:`eq9_map`): the robot (the
+    unicycle of Eqs. 1-3, ``UnicyclePath-v0``'s default ``dt``, speed range and rotational limit
+    ``turn_rate``) starts facing away from a target ``behind`` m behind it, turns at full rate at
+    the slowest speed until the target is within 45 degrees of ahead, then drives to it at full
+    speed, steering towards it, until it is within ``reach`` m (or ``max_steps``)."""
+    from pathrl.envs._path_env import to_robot_frame, unicycle_step
+
+    alpha = check_positive("alpha", alpha)
+    behind = check_positive("behind", behind)
+    gamma = check_real("gamma", gamma, low=0.0, high=1.0)
+    max_steps = check_int("max_steps", max_steps, low=1)
+    flags = dict(direction=bool(direction), distance=bool(distance), rotation=bool(rotation))
+    pose, target = np.zeros(3), np.array([-behind, 0.0])
+    rewards, turning = [], True
+    for _ in range(max_steps):
+        rel = to_robot_frame(pose, target)
+        theta = float(heading_to(rel))
+        turning = turning and abs(theta) > np.pi / 4
+        omega = turn_rate if turning else float(np.clip(theta / dt, -turn_rate, turn_rate))
+        pose = unicycle_step(pose, speeds[0] if turning else speeds[1], omega, dt)
+        rel = to_robot_frame(pose, target)
+        d = float(np.hypot(*rel))
+        rewards.append(float(path_following_reward(heading_to(rel), d, omega, alpha, **flags)))
+        if d < reach:
+            break
+    r = np.array(rewards)
+    positive = np.flatnonzero(r > 0)
+    first = int(positive[0]) if positive.size else r.size
+    return UTurn(r, first, float(r[:first].sum()), float(r.sum()), float(np.sum(gamma ** np.arange(r.size) * r)), gamma)
+
+
 def eq9_panel():
-    """Sliders for alpha and omega and a check box per term, over :func:`eq9_map`."""
+    """Sliders for alpha and omega and a check box per term, over :func:`eq9_map`, and their
+    consequence for the exit trap: what a U-turn towards a target behind earns under that reward
+    against leaving the field (:func:`u_turn`)."""
     import ipywidgets as w
 
     def update(alpha, omega, direction, distance, rotation):
         show(eq9_map(alpha, direction, distance, rotation, omega))
+        print(u_turn(alpha, direction, distance, rotation).summary())
 
     return panel(
         update,
