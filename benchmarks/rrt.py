@@ -2,8 +2,10 @@
 
 Run: OMP_NUM_THREADS=1 .venv/bin/python benchmarks/rrt.py [--steps 100000] [--pairs 300] [--seed 0]
 
-Targets (issue 3): the whole RRT in <= 30 s with the cvxpy DPP steering and <= 5 s with the
-condensed one, on one core. "On one core" is judged by the process's CPU seconds
+Targets (issues 3 and 19): the whole RRT in <= 30 s with the cvxpy DPP steering and <= 5 s with
+the condensed one, on one core. The cvxpy steering re-solves cvxpy's canonical form of the DPP
+problem with Clarabel directly (``CvxpySteering.solve``); its per-QP row beside
+``problem.solve()`` (``CvxpySteering.solve_reference``) shows what that saves. "On one core" is judged by the process's CPU seconds
 (``time.process_time``, single-threaded), which is what a dedicated core would take; the wall
 seconds are printed beside them and grow with the machine's load (printed too). The per-QP times
 are interleaved over the same random (node, target) pairs and the best of ``--repeats`` is kept,
@@ -40,7 +42,8 @@ def qp_times(n_pairs: int, repeats: int, horizon: int, seed: int) -> dict[str, f
     cvx = CvxpySteering(horizon=horizon)
     forms = {
         "cvxpy, rebuilt every solve": (cvx.solve_rebuilt, max(20, n_pairs // 10)),
-        "cvxpy, DPP (Parameters, re-solved)": (cvx.solve, n_pairs),
+        "cvxpy, DPP through problem.solve()": (cvx.solve_reference, n_pairs),
+        "cvxpy, DPP (canonical QP re-solved by Clarabel)": (cvx.solve, n_pairs),
         "condensed, OSQP direct": (CondensedSteering(horizon=horizon).solve, n_pairs),
     }
     if _has_daqp():
@@ -75,9 +78,9 @@ def main(argv=None) -> None:
     ms = qp_times(args.pairs, args.repeats, args.horizon, args.seed)
     base = ms["cvxpy, rebuilt every solve"]
     print(f"\nms per steering QP (H = {args.horizon}), best of {args.repeats} over {args.pairs} pairs")
-    print("| form | ms / QP | speed-up over rebuilt | over DPP |")
+    print("| form | ms / QP | speed-up over rebuilt | over problem.solve() |")
     print("| --- | ---: | ---: | ---: |")
-    dpp = ms["cvxpy, DPP (Parameters, re-solved)"]
+    dpp = ms["cvxpy, DPP through problem.solve()"]
     for name, t in ms.items():
         print(f"| {name} | {t:.3f} | {base / t:.1f}x | {dpp / t:.1f}x |")
 

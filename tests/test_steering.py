@@ -35,6 +35,7 @@ def test_cvxpy_form_is_dpp_and_never_warns_over_repeated_solves():
         warnings.simplefilter("always")
         for x0, t in _pairs(15):
             st.solve(x0, t)
+            st.solve_reference(x0, t)  # problem.solve() on the Parameters: the readable form
             # cvxpy's cached parametrised program (internal): None when it recompiles, as it does
             # with quad_form(x - p, Q); one and the same object when the solves reuse it
             programs.add(id(st.problem._cache.param_prog) if st.problem._cache.param_prog is not None else None)
@@ -48,6 +49,38 @@ def test_condensed_and_cvxpy_give_the_same_controls():
     c, d = make_steering("condensed", horizon=10), make_steering("cvxpy", horizon=10)
     diffs = [np.abs(c.solve(x0, t) - d.solve(x0, t)).max() for x0, t in _pairs(40, seed=1)]
     assert max(diffs) < 1e-3, max(diffs)
+
+
+@pytest.mark.parametrize("horizon,seed", [(10, 7), (4, 8), (25, 9)])
+def test_direct_clarabel_path_matches_problem_solve(horizon, seed):
+    # solve() hands cvxpy's canonical QP to Clarabel itself; solve_reference() is problem.solve()
+    # on the same Parameters. Two objects, so each keeps its own warm-started solver.
+    fast, ref = CvxpySteering(horizon=horizon), CvxpySteering(horizon=horizon)
+    assert fast._canonical is not None
+    for x0, t in _pairs(30, seed=seed):
+        np.testing.assert_allclose(fast.solve(x0, t), ref.solve_reference(x0, t), rtol=0, atol=1e-6)
+    assert fast.n_inexact == ref.n_inexact
+
+
+def test_direct_path_is_the_qp_it_was_canonicalised_from():
+    # the affine maps of q and b reproduce cvxpy's own data at a new parameter value, exactly
+    import cvxpy as cp
+
+    st = CvxpySteering(horizon=6)
+    x0, t = np.array([3.0, -1.0]), np.array([-7.5, 2.0])
+    st._x0.value, st._target.value = x0, t
+    data, _, _ = st.problem.get_problem_data(solver=cp.CLARABEL)
+    p = np.concatenate((x0, t))
+    np.testing.assert_allclose(st._canonical.q(p), data[cp.settings.C], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(st._canonical.b(p), data[cp.settings.B], rtol=0, atol=1e-12)
+
+
+@pytest.mark.filterwarnings("ignore:Solution may be inaccurate")
+def test_other_cvxpy_solvers_go_through_problem_solve():
+    st, ref = CvxpySteering(horizon=6, solver="OSQP"), CvxpySteering(horizon=6)
+    assert st._canonical is None
+    for x0, t in _pairs(3, seed=10):  # OSQP through cvxpy stops at its default, looser tolerance
+        np.testing.assert_allclose(st.solve(x0, t), ref.solve(x0, t), atol=1e-2)
 
 
 def test_rebuilt_cvxpy_problem_is_the_same_qp():

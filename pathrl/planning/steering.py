@@ -17,8 +17,13 @@ the QP infeasible; the slack ``s`` is priced by ``mu`` instead.
 Two forms of the same QP, with the same interface (``.solve(x0, target) -> u``, shape ``(H,)``,
 physical force):
 
-* :class:`CvxpySteering` builds the problem once with cvxpy ``Parameter``s (DPP) and re-solves
-  it; ``solve_rebuilt`` builds it anew each time, for the benchmark.
+* :class:`CvxpySteering` builds the problem once with cvxpy ``Parameter``s (DPP). cvxpy
+  canonicalises it once into Clarabel's conic QP, whose cost vector ``q`` and right-hand side
+  ``b`` are affine in the parameters ``(x0, x*)`` (DPP guarantees it) while ``P`` and ``A`` stay
+  fixed; each solve computes ``q`` and ``b`` from that affine map and hands them to one Clarabel
+  solver (:class:`_CanonicalQP`), which is what ``problem.solve()`` does minus its per-solve
+  bookkeeping. ``solve_reference`` is ``problem.solve()`` itself, and ``solve_rebuilt`` builds
+  the problem anew each time, for the benchmark.
   The cost uses ``sum_squares(L @ (x - x*))``: ``quad_form`` also passes ``is_dpp()`` but makes
   cvxpy recompile on every solve.
 * :class:`CondensedSteering` eliminates the states (``X = Phi x0 + Gamma w``) and calls OSQP
@@ -105,11 +110,90 @@ class _Steering:
         raise NotImplementedError  # pragma: no cover - each form implements it
 
 
+class _CanonicalQP:
+    """A DPP cvxpy problem, canonicalised once for Clarabel and re-solved with Clarabel's own API.
+
+    ``problem.solve()`` re-applies the parameters to cvxpy's parametrised program, rebuilds the
+    solver's sparse matrices, updates the cached solver and maps the solution back, on every
+    solve: over half its time for this small QP (``benchmarks/rrt.py``). Here cvxpy's
+    ``get_problem_data`` is asked once per parameter entry, which gives the affine maps
+    ``q = q0 + Jq p`` and ``b = b0 + Jb p`` of the parameter vector ``p`` (checked at a random
+    ``p``), and the constant ``P`` and ``A`` (checked equal across the probes). Each solve then
+    updates ``q`` and ``b`` in one Clarabel solver, made at the first solve with cvxpy's settings,
+    as cvxpy's own warm-started solve does, and reads the variable's entries from the solution.
+    """
+
+    def __init__(self, problem, parameters, variable, rng_seed: int = 0):
+        import clarabel
+        import cvxpy as cp
+        import scipy.sparse as sp
+        from cvxpy.reductions.solvers.conic_solvers.clarabel_conif import CLARABEL, dims_to_solver_cones
+
+        sizes = [p.size for p in parameters]
+        n_p = sum(sizes)
+
+        def data_at(vec):
+            start = 0
+            for par, size in zip(parameters, sizes):
+                par.value = np.reshape(vec[start:start + size], par.shape)
+                start += size
+            data, _, _ = problem.get_problem_data(solver=cp.CLARABEL)
+            return data
+
+        base = data_at(np.zeros(n_p))
+        self.P = sp.triu(base[cp.settings.P]).tocsc()  # as cvxpy's CLARABEL.solve_via_data
+        self.A = base[cp.settings.A].tocsc()
+        self.q0 = np.asarray(base[cp.settings.C], dtype=np.float64).copy()
+        self.b0 = np.asarray(base[cp.settings.B], dtype=np.float64).copy()
+        self.Jq, self.Jb = np.zeros((self.q0.size, n_p)), np.zeros((self.b0.size, n_p))
+        for j in range(n_p):
+            d = data_at(np.eye(n_p)[j])
+            if (abs(sp.triu(d[cp.settings.P]) - self.P).max() != 0.0
+                    or abs(d[cp.settings.A] - self.A).max() != 0.0):
+                raise ValueError("the problem's P or A depends on its parameters: not a fixed-matrix QP")
+            self.Jq[:, j] = d[cp.settings.C] - self.q0
+            self.Jb[:, j] = d[cp.settings.B] - self.b0
+        probe = np.random.default_rng(rng_seed).uniform(-1.0, 1.0, n_p)
+        d = data_at(probe)
+        if not (np.allclose(d[cp.settings.C], self.q(probe), rtol=1e-12, atol=1e-12)
+                and np.allclose(d[cp.settings.B], self.b(probe), rtol=1e-12, atol=1e-12)):
+            raise ValueError("the problem's q or b is not affine in its parameters")  # pragma: no cover
+        cols = base["param_prob"].var_id_to_col
+        self._cols = slice(cols[variable.id], cols[variable.id] + variable.size)
+        self._cones = dims_to_solver_cones(base[CLARABEL.DIMS])
+        self._settings = CLARABEL.parse_solver_opts(False, {})  # cvxpy's defaults: verbose off
+        self._status = CLARABEL.STATUS_MAP
+        self._clarabel = clarabel
+        self._solver = None
+
+    def q(self, p: np.ndarray) -> np.ndarray:
+        return self.q0 + self.Jq @ p
+
+    def b(self, p: np.ndarray) -> np.ndarray:
+        return self.b0 + self.Jb @ p
+
+    def solve(self, p: np.ndarray) -> tuple[str, np.ndarray | None]:
+        """cvxpy's status name and the variable's value (None without a solution) at parameters ``p``."""
+        import cvxpy as cp
+
+        q, b = self.q(p), self.b(p)
+        if self._solver is None:
+            self._solver = self._clarabel.DefaultSolver(self.P, q, self.A, b, self._cones, self._settings)
+        else:
+            self._solver.update(q=q, b=b)
+        sol = self._solver.solve()
+        status = self._status.get(str(sol.status), cp.settings.SOLVER_ERROR)
+        x = np.asarray(sol.x)[self._cols] if status in cp.settings.SOLUTION_PRESENT else None
+        return status, x
+
+
 class CvxpySteering(_Steering):
     """The steering QP in cvxpy, built once with Parameters (DPP) and re-solved.
 
     ``solver`` is any installed cvxpy QP solver; the default, Clarabel, is an interior-point
-    method that prints nothing and needs no tolerance tuning. See the module docstring for the QP.
+    method that prints nothing and needs no tolerance tuning. With Clarabel, :meth:`solve`
+    re-solves cvxpy's canonical form directly (:class:`_CanonicalQP`); :meth:`solve_reference`
+    is the same QP through ``problem.solve()``. See the module docstring for the QP.
     """
 
     def __init__(self, horizon: int = 10, dt: float = 0.1, limits: Limits = DEFAULT_LIMITS, Q=None,
@@ -124,6 +208,8 @@ class CvxpySteering(_Steering):
         self._x0 = cp.Parameter(2, name="x0")
         self._target = cp.Parameter(2, name="target")
         self.problem, self._w = self._build(self._x0, self._target)
+        self._canonical = (_CanonicalQP(self.problem, [self._x0, self._target], self._w)
+                           if solver == "CLARABEL" else None)
 
     def _build(self, x0, target):
         """The QP for ``x0`` and ``target`` (cvxpy Parameters, or constants for a one-off problem)."""
@@ -152,11 +238,23 @@ class CvxpySteering(_Steering):
         return self.problem.is_dpp()
 
     def solve_unchecked(self, x0, target) -> np.ndarray:
+        if self._canonical is None:
+            return self._solve_with_cvxpy(x0, target)
+        status, w = self._canonical.solve(np.concatenate((x0, target)))
+        self.n_inexact += status != "optimal"
+        return self._controls(w)
+
+    def _solve_with_cvxpy(self, x0, target) -> np.ndarray:
         self._x0.value = x0
         self._target.value = target
         self.problem.solve(solver=self.solver, warm_start=True)
         self.n_inexact += self.problem.status != "optimal"
         return self._controls(self._w.value)
+
+    def solve_reference(self, x0, target) -> np.ndarray:
+        """:meth:`solve` through cvxpy's ``problem.solve()`` on the Parameters: the reference that
+        the direct path is tested against, and the path of solvers other than Clarabel."""
+        return self._solve_with_cvxpy(*self._check(x0, target))
 
     def solve_rebuilt(self, x0, target) -> np.ndarray:
         """The same QP built from scratch with constants, then solved: the slow, naive way."""
