@@ -14,6 +14,14 @@ from types import SimpleNamespace
 import numpy as np
 
 
+def _minimum(a, b):
+    return b if b < a else a  # builtin ``min(a, b)`` without its argument parsing: faster on two floats
+
+
+def _maximum(a, b):
+    return b if b > a else a  # builtin ``max(a, b)``, likewise
+
+
 def _clip(a, lo, hi):
     return lo if a < lo else (hi if a > hi else a)
 
@@ -24,8 +32,8 @@ def _where(cond, a, b):
 
 SCALAR = SimpleNamespace(
     abs=abs,
-    minimum=min,
-    maximum=max,
+    minimum=_minimum,
+    maximum=_maximum,
     clip=_clip,
     where=_where,
     cos=math.cos,

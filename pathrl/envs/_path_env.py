@@ -68,19 +68,15 @@ def leave_penalty(gamma: float, alpha: float = ALPHA) -> float:
     return -(float(alpha) + math.pi) / (1.0 - gamma)
 
 
-def to_ranges(actions, ranges) -> list[float]:
-    """Map each policy action in [-1, 1] (clipped) linearly onto its ``(low, high)`` range.
-
-    One call for a whole action vector: the envs do this every step."""
-    return [
-        low + 0.5 * ((-1.0 if a < -1.0 else (1.0 if a > 1.0 else a)) + 1.0) * (high - low)
-        for a, (low, high) in zip(actions, ranges)
-    ]
-
-
 def to_range(a: float, low: float, high: float) -> float:
     """Map a policy action in [-1, 1] (clipped) linearly onto [low, high]."""
-    return to_ranges((a,), ((low, high),))[0]
+    return low + 0.5 * ((-1.0 if a < -1.0 else (1.0 if a > 1.0 else a)) + 1.0) * (high - low)
+
+
+def to_ranges(actions, ranges) -> list[float]:
+    """:func:`to_range` of each action onto its ``(low, high)`` range, for a whole action vector."""
+    lows, highs = zip(*ranges)
+    return list(map(to_range, actions, lows, highs))
 
 
 class PathFollowingEnv(gym.Env):
@@ -214,8 +210,10 @@ class PathFollowingEnv(gym.Env):
         b = self._obs_bound
         flat = rel + self.extra_obs()
         obs = np.array(flat, dtype=np.float32)
-        if min(flat) < -b or max(flat) > b:  # rare: clip only then (b is exact in float32)
-            np.clip(obs, -b, b, out=obs)
+        for v in flat:
+            if v < -b or v > b:  # rare: clip only then (b is exact in float32)
+                np.clip(obs, -b, b, out=obs)
+                break
         return obs
 
     def target_in_robot_frame(self) -> np.ndarray:
@@ -249,10 +247,12 @@ class PathFollowingEnv(gym.Env):
         return self._observation(), {"completion": 0.0}
 
     def step(self, action):
-        if self.tracker is None:
+        tracker = self.tracker
+        if tracker is None:
             raise RuntimeError("call reset() before step()")
         u, omega, extra = self.velocities(action)
-        x, y, th = _unicycle(*self._pose, u, omega, self.dt, SCALAR, self._cs)
+        x, y, th = self._pose
+        x, y, th = _unicycle(x, y, th, u, omega, self.dt, SCALAR, self._cs)
         lo, hi = self.field
         out = not (lo <= x <= hi and lo <= y <= hi)
         at_wall = out and self.on_leave == "clamp"
@@ -263,13 +263,17 @@ class PathFollowingEnv(gym.Env):
         self._set_pose(x, y, th)
         self._t += 1
         self.trajectory.append(self._pose)
-        tracker = self.tracker
-        self._tracked = (self._pose, self.tracked_point())  # as _update_tracker, inlined
-        tracker.update(self._tracked[1])
+        h = self.tracked_point()
+        self._tracked = (self._pose, h)  # as _update_tracker, inlined
+        tracker.advance(h[0], h[1])
         rel = self._relative(tracker.target_points(self.n_targets))
-        reward = self.reward(rel, omega)
-        penalty = self.leave_reward if out and self.on_leave == "penalty" else 0.0
-        reward += penalty
+        rx, ry = rel[0], rel[1]  # :meth:`reward`, inlined
+        reward = path_following_reward_scalar(math.atan2(ry, rx), math.hypot(rx, ry), omega, self.alpha,
+                                              self.rotation_penalty)
+        penalty = 0.0
+        if out and self.on_leave == "penalty":
+            penalty = self.leave_reward
+            reward += penalty
         terminated = tracker.finished or out
         limit = self.max_episode_steps  # None under gymnasium.make: its TimeLimit ends the episode
         truncated = (not terminated) and limit is not None and self._t >= limit

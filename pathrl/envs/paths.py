@@ -121,12 +121,12 @@ class Path:
 
     def project(self, point, s_lo: float = 0.0, s_hi: float | None = None) -> tuple[float, float]:
         """The arc length in ``[s_lo, s_hi]`` of the path point nearest to ``point``, and its distance."""
-        return self._project(float(point[0]), float(point[1]), s_lo, s_hi)
+        return self._project(float(point[0]), float(point[1]), float(s_lo), None if s_hi is None else float(s_hi))
 
     def _project(self, px: float, py: float, s_lo: float, s_hi: float | None) -> tuple[float, float]:
-        """:meth:`project` of the point ``(px, py)`` given as floats (the tracker's per-step call)."""
-        s_hi = self.length if s_hi is None or s_hi > self.length else float(s_hi)
-        s_lo = 0.0 if s_lo < 0.0 else (s_hi if s_lo > s_hi else float(s_lo))
+        """:meth:`project` with everything given as floats (the tracker's per-step call)."""
+        s_hi = self.length if s_hi is None or s_hi > self.length else s_hi
+        s_lo = 0.0 if s_lo < 0.0 else (s_hi if s_lo > s_hi else s_lo)
         sl, pl, tl, hypot, last = self._sl, self._pl, self._tl, math.hypot, self._last
         i0, i1 = bisect_right(sl, s_lo) - 1, bisect_right(sl, s_hi) - 1  # :meth:`_index`, inlined
         i0, i1 = (0 if i0 < 0 else (last if i0 > last else i0)), (0 if i1 < 0 else (last if i1 > last else i1))
@@ -145,11 +145,15 @@ class Path:
     def local_frame(self, point, s: float) -> tuple[float, tuple[float, float], tuple[float, float]]:
         """``(e, normal, tangent)`` at arc length ``s``: the signed distance of ``point`` from the
         path point at ``s`` (positive to the left), the unit left normal and the unit tangent."""
+        return self._local_frame(float(point[0]), float(point[1]), float(s))
+
+    def _local_frame(self, px: float, py: float, s: float) -> tuple[float, tuple[float, float], tuple[float, float]]:
+        """:meth:`local_frame` of the point ``(px, py)``, everything given as floats (the PID env's call)."""
         s = 0.0 if s < 0.0 else (self.length if s > self.length else s)
         i = bisect_right(self._sl, s) - 1  # :meth:`_index` inlined, as in :meth:`point_at`
         i = 0 if i < 0 else (self._last if i > self._last else i)
-        (px, py), (tx, ty), ds = self._pl[i], self._tl[i], s - self._sl[i]
-        e = (float(point[0]) - px - ds * tx) * -ty + (float(point[1]) - py - ds * ty) * tx
+        (ox, oy), (tx, ty), ds = self._pl[i], self._tl[i], s - self._sl[i]
+        e = (px - ox - ds * tx) * -ty + (py - oy - ds * ty) * tx
         return e, (-ty, tx), (tx, ty)
 
     def signed_error(self, point, s: float) -> float:
@@ -183,7 +187,10 @@ class PathTracker:
     def update(self, position) -> None:
         """Advance the progress for the tracked point ``position``; sets :attr:`foot` and
         :attr:`error`, the nearest path point in the window ``[s, s + lookahead]`` and its distance."""
-        px, py = float(position[0]), float(position[1])
+        self.advance(float(position[0]), float(position[1]))
+
+    def advance(self, px: float, py: float) -> None:
+        """:meth:`update` for the tracked point given as two floats (the envs' per-step call)."""
         if not self.started:
             sx, sy = self._start
             self.started = math.hypot(px - sx, py - sy) <= self.lookahead

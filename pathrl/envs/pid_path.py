@@ -50,26 +50,28 @@ import gymnasium as gym
 import numpy as np
 
 from pathrl._checks import check_action, check_interval, check_positive
-from pathrl.envs._path_env import PathFollowingEnv, to_ranges
+from pathrl.envs._path_env import PathFollowingEnv, to_range, to_ranges
 from pathrl.envs.paths import Path
 
 
-def pid_direction(e: float, e_integral: float, e_rate: float, gains, normal, tangent) -> tuple[float, float]:
-    """Eq. 12: the unit direction of ``V_final = -C_K(e) V_p + V_f``."""
+def pid_velocities(e: float, e_integral: float, e_rate: float, gains, normal, tangent, speed: float,
+                   epsilon: float, cs) -> tuple[float, float]:
+    """Eqs. 12-14: the unicycle's ``(u, omega)`` under the PID path controller.
+
+    Eq. 12: ``V_final = -C_K(e) V_p + V_f`` with ``C_K(e) = K_p e + K_i \\int e dt + K_d de/dt``;
+    its unit direction times ``speed`` is the velocity ``(xdot_p, ydot_p)`` of the point ``epsilon``
+    ahead of the robot. Eqs. 13-14 (feedback linearisation) turn it into the robot's velocities,
+    ``u = xdot_p cos(theta) + ydot_p sin(theta)``, ``omega = (-xdot_p sin(theta) + ydot_p cos(theta)) / epsilon``.
+    ``cs`` is ``(cos theta, sin theta)``; one function for the three equations, because the env
+    calls it every step.
+    """
     kp, ki, kd = gains
-    c = kp * e + ki * e_integral + kd * e_rate
-    vx, vy = -c * normal[0] + tangent[0], -c * normal[1] + tangent[1]
+    c = kp * e + ki * e_integral + kd * e_rate  # C_K(e)
+    vx, vy = -c * normal[0] + tangent[0], -c * normal[1] + tangent[1]  # V_final, Eq. 12
     n = math.hypot(vx, vy)
-    return vx / n, vy / n
-
-
-def feedback_linearisation(v_point, theta: float, epsilon: float, cs=None) -> tuple[float, float]:
-    """Eqs. 13-14: the unicycle's ``(u, omega)`` that move the point ``epsilon`` ahead at ``v_point``.
-
-    ``cs`` is ``(cos theta, sin theta)`` if the caller has them already (the env caches them)."""
-    vx, vy = v_point
-    c, s = (math.cos(theta), math.sin(theta)) if cs is None else cs
-    return vx * c + vy * s, (-vx * s + vy * c) / epsilon
+    xdot, ydot = speed * (vx / n), speed * (vy / n)
+    cos_t, sin_t = cs
+    return xdot * cos_t + ydot * sin_t, (-xdot * sin_t + ydot * cos_t) / epsilon  # Eqs. 13-14
 
 
 class UnicyclePIDEnv(PathFollowingEnv):
@@ -94,6 +96,7 @@ class UnicyclePIDEnv(PathFollowingEnv):
             check_interval(name, r, low=0.0)
             for name, r in (("kp_range", kp_range), ("ki_range", ki_range), ("kd_range", kd_range))
         )
+        self._lows, self._highs = zip(*self.gain_ranges)
         self.integral_limit = check_positive("integral_limit", integral_limit)
         super().__init__(path=path, **kwargs)
         self.action_space = gym.spaces.Box(-1.0, 1.0, shape=(3,), dtype=np.float32)
@@ -113,12 +116,13 @@ class UnicyclePIDEnv(PathFollowingEnv):
         pose, h = self._tracked  # kept by the last tracker update, unless the pose was set since
         if pose is not self._pose:
             h = self.tracked_point()
-        if self.tracker.started:
-            path, s = self.path, self.tracker.foot
-        else:
-            path = self._approach
-            s, _ = path.project(h)
-        return path.local_frame(h, s)
+        hx, hy = h
+        tracker = self.tracker
+        if tracker.started:
+            return self.path._local_frame(hx, hy, tracker.foot)
+        approach = self._approach
+        s, _ = approach._project(hx, hy, 0.0, None)
+        return approach._local_frame(hx, hy, s)
 
     def gains(self, action) -> np.ndarray:
         """``(K_p, K_i, K_d)`` for a policy action in [-1, 1]^3."""
@@ -135,13 +139,12 @@ class UnicyclePIDEnv(PathFollowingEnv):
         return [self._e_prev, self._e_int]
 
     def velocities(self, action):
-        k = to_ranges(check_action(action, (3,)), self.gain_ranges)  # as self.gains(action)
+        k = list(map(to_range, check_action(action, (3,)), self._lows, self._highs))  # as self.gains(action)
         e, normal, tangent = self.reference()
         lim = self.integral_limit
         e_int = self._e_int + e * self.dt
         self._e_int = -lim if e_int < -lim else (lim if e_int > lim else e_int)
         e_rate = (e - self._e_prev) / self.dt
         self._e_prev = e
-        dx, dy = pid_direction(e, self._e_int, e_rate, k, normal, tangent)
-        u, omega = feedback_linearisation((self.speed * dx, self.speed * dy), self._pose[2], self.epsilon, self._cs)
+        u, omega = pid_velocities(e, self._e_int, e_rate, k, normal, tangent, self.speed, self.epsilon, self._cs)
         return u, omega, {"gains": k, "cross_track_error_point": e}
