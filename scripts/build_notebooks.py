@@ -23,8 +23,10 @@ figures without running them, so what they show must be true:
 
 1. Notebooks are executed in **full mode** (the budgets of ``pathrl.config.budget``'s first
    argument, or committed full results from ``results/``), and the notebook's metadata records it
-   (``metadata.pathrl.mode``). ``tests/test_notebooks.py`` fails on a committed notebook built in
-   quick mode. ``--quick`` runs a notebook in the tests' budget to try it out and writes nothing.
+   (``metadata.pathrl.mode``). ``--quick`` runs a notebook in the tests' budget to try it out and
+   writes nothing; ``--quick --write`` stores those outputs, labelled: the parameters cell prints
+   "budgets: quick (the tests' budget ...)" and ``tests/test_notebooks.py`` checks that the label
+   agrees with ``metadata.pathrl.mode``. Figures of a quick run never reach ``notebooks/figures/``.
 2. The cells marked ``# NBVAL_CHECK_OUTPUT`` print numbers that do not depend on the budget
    (closed forms, seeded prefixes, committed results), so ``scripts/test``'s nbval run in quick
    mode (``--nbval-lax``: only marked cells are compared) passes against the full-mode outputs.
