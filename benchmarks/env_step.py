@@ -1,7 +1,8 @@
 """Steps per second of each pathrl env against gymnasium's Pendulum-v1, measured in one run.
 
 Run: OMP_NUM_THREADS=1 .venv/bin/python benchmarks/env_step.py [--steps 2000] [--repeats 25]
-Target (issue 2): every ratio ours / Pendulum-v1 >= 1.0. The envs take turns in short chunks of
+Targets: every ratio ours / Pendulum-v1 >= 1.0 (issue 2), and >= 1.2 for UnicyclePID-v0 (issue 19,
+item 5). The envs take turns in short chunks of
 ``steps`` random-action steps (resets included) and each keeps its fastest chunk, so background
 load on a shared machine hits all envs alike and is filtered out.
 """
@@ -17,6 +18,8 @@ import numpy as np
 import pathrl
 
 BASELINE = "Pendulum-v1"
+#: The ratio to BASELINE each env must reach (1.0 unless listed).
+TARGETS = {"pathrl/UnicyclePID-v0": 1.2}
 
 
 def make_stepper(env_id: str, n_steps: int, seed: int = 0):
@@ -50,12 +53,15 @@ def main(argv=None) -> None:
         for env_id in ids:
             best[env_id] = max(best[env_id], steppers[env_id]())
     print(f"steps/s, fastest of {args.repeats} interleaved chunks of {args.steps} steps (raw envs)")
-    print(f"| env | steps/s | ratio to {BASELINE} |")
-    print("| --- | ---: | ---: |")
-    for env_id in ids:
-        print(f"| {env_id} | {best[env_id]:,.0f} | {best[env_id] / best[BASELINE]:.2f} |")
-    worst = min(best[i] / best[BASELINE] for i in ids[1:])
-    print(f"worst ratio {worst:.2f} (target >= 1.0): {'met' if worst >= 1.0 else 'NOT met'}")
+    print(f"| env | steps/s | ratio to {BASELINE} | target | met |")
+    print("| --- | ---: | ---: | ---: | :---: |")
+    print(f"| {BASELINE} | {best[BASELINE]:,.0f} | 1.00 | | |")
+    missed = []
+    for env_id in ids[1:]:
+        ratio, target = best[env_id] / best[BASELINE], TARGETS.get(env_id, 1.0)
+        missed += [env_id] if ratio < target else []
+        print(f"| {env_id} | {best[env_id]:,.0f} | {ratio:.2f} | >= {target:.1f} | {'yes' if ratio >= target else 'NO'} |")
+    print("all targets met" if not missed else f"targets NOT met: {', '.join(missed)}")
 
 
 if __name__ == "__main__":
