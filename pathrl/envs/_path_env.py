@@ -200,7 +200,8 @@ class PathFollowingEnv(gym.Env):
         c, s = self._cs
         flat = []
         for px, py in points:
-            flat += (c * (px - x) + s * (py - y), -s * (px - x) + c * (py - y))
+            dx, dy = px - x, py - y
+            flat += (c * dx + s * dy, -s * dx + c * dy)
         return flat
 
     def _observation(self, rel=None) -> np.ndarray:
@@ -260,11 +261,12 @@ class PathFollowingEnv(gym.Env):
             x = lo if x < lo else (hi if x > hi else x)
             y = lo if y < lo else (hi if y > hi else y)
             out = False
-        self._set_pose(x, y, th)
+        self._pose = pose = (x, y, th)  # :meth:`_set_pose`, inlined
+        self._cs = (math.cos(th), math.sin(th))
         self._t += 1
-        self.trajectory.append(self._pose)
+        self.trajectory.append(pose)
         h = self.tracked_point()
-        self._tracked = (self._pose, h)  # as _update_tracker, inlined
+        self._tracked = (pose, h)  # as :meth:`_update_tracker`, inlined
         tracker.advance(h[0], h[1])
         rel = self._relative(tracker.target_points(self.n_targets))
         rx, ry = rel[0], rel[1]  # :meth:`reward`, inlined

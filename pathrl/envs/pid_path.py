@@ -141,10 +141,10 @@ class UnicyclePIDEnv(PathFollowingEnv):
     def velocities(self, action):
         k = list(map(to_range, check_action(action, (3,)), self._lows, self._highs))  # as self.gains(action)
         e, normal, tangent = self.reference()
-        lim = self.integral_limit
-        e_int = self._e_int + e * self.dt
-        self._e_int = -lim if e_int < -lim else (lim if e_int > lim else e_int)
-        e_rate = (e - self._e_prev) / self.dt
+        lim, dt = self.integral_limit, self.dt
+        e_int = self._e_int + e * dt
+        self._e_int = e_int = -lim if e_int < -lim else (lim if e_int > lim else e_int)
+        e_rate = (e - self._e_prev) / dt
         self._e_prev = e
-        u, omega = pid_velocities(e, self._e_int, e_rate, k, normal, tangent, self.speed, self.epsilon, self._cs)
+        u, omega = pid_velocities(e, e_int, e_rate, k, normal, tangent, self.speed, self.epsilon, self._cs)
         return u, omega, {"gains": k, "cross_track_error_point": e}
