@@ -157,7 +157,7 @@ def test_tables_figures_and_verdict(folder):
     claims = pp.claims_table(comp).set_index("claim")
     # 1 of 2 runs against 0 of 1: the median favours PPS, but two runs cannot settle it (issue 16 verdicts)
     assert claims.loc["PPS beats SAC (no exploring starts) on runs reaching G2", "holds"] == "not settled"
-    assert claims.loc["DDPG coverage within ±5 points of the paper's 15.5%", "holds"] == "not measured"
+    assert claims.loc["DDPG coverage over the state box within ±5 points of the paper's 15.5%", "holds"] == "not measured"
     assert claims.loc["PPS coverage >= the paper's 79.3%", "holds"] == "no"  # 78.1% on average here
 
 

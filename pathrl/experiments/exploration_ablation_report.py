@@ -219,7 +219,7 @@ Figures: {", ".join(f"`{f}`" for f in figures)}. CSV: `table.csv`. Per-run resul
 def _write_budget(ablation, pairs, out, steps, n_seeds, command) -> dict:
     runs = [r for _, _, r, _ in pairs if r is not None]
     controls_pps = [c for _, _, _, c in pairs if c is not None]
-    sac = _committed("sac", [s for _, s, _, _ in pairs], out)
+    sac = _committed("sac", [s for _, s, _, _ in pairs], out, steps)
     budgets = sorted({int(b) for r in runs for b in r["scores"]})
     rows = []
     for b in budgets + ["rule"]:
@@ -272,14 +272,17 @@ def _write_budget(ablation, pairs, out, steps, n_seeds, command) -> dict:
     return summary
 
 
-def _committed(algo: str, seeds, out: Path) -> list[dict]:
-    """The reproduction's committed runs of ``algo`` (no exploring starts) for ``seeds``."""
+def _committed(algo: str, seeds, out: Path, steps: int) -> list[dict]:
+    """The reproduction's runs of ``algo`` (no exploring starts) for ``seeds`` at the ablation's
+    ``steps``: from the reproduction whose ``ablations/`` folder holds ``out``, else from
+    ``results/exploration``; none from another budget (a quick ablation is never compared with full
+    runs)."""
     from pathrl.experiments.exploration import job_name
     from pathrl.experiments.runner import load_result
 
     folder = out.parents[1] if out.parent.name == "ablations" else Path("results/exploration")
     found = [load_result(folder, job_name(algo, False, s)) for s in seeds]
-    return [r for r in found if r is not None and r.get("steps") == 100_000]
+    return [r for r in found if r is not None and r.get("steps") == steps]
 
 
 def _plot_budget(runs, path):
