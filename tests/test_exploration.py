@@ -499,6 +499,33 @@ def test_summary_gives_the_spread_of_a_runs_evaluations():
     assert summarize({"a": run(0, [50.0])})[0]["evaluation_sd_median"] is None
 
 
+def test_report_names_the_backend_of_each_method_and_its_packages(monkeypatch):
+    from pathrl.experiments import exploration_report as er
+
+    def run(algo, seed, backend=None):
+        r = {"algo": algo, "exploring_starts": False, "seed": seed, "score": 50.0, "returns": [50.0],
+             "goals": ["G1"], "n_g1": 1, "n_g2": 0, "reaches_g2": False, "coverage": 10.0,
+             "seconds_per_step": 0.002, "steps": 1000, "wall_seconds": 60.0}
+        return r if backend is None else dict(r, backend=backend)  # no record: made by SB3, before backends
+
+    rows = er.summarize({"a": run("sac", 0, "sbx"), "b": run("sac", 1, "sbx"), "c": run("ppo", 0),
+                         "d": run("ddpg", 0, "sb3"), "e": run("ddpg", 1, "sbx")})
+    assert {r["algo"]: r["backends"] for r in rows} == {"sac": ["sbx"], "ppo": ["sb3"], "ddpg": ["sb3", "sbx"]}
+    versions = {"torch": "2.13.0+cpu", "stable-baselines3": "2.9.2", "jax": "0.10.2", "jaxlib": "0.10.1",
+                "flax": "0.12.8", "sbx-rl": "0.28.0"}
+    monkeypatch.setattr(er, "_version", versions.__getitem__)
+    machine = er._machine(["sbx", "sb3"])
+    assert "torch 2.13.0+cpu, stable-baselines3 2.9.2" in machine
+    assert "jax 0.10.2, jaxlib 0.10.1, flax 0.12.8, sbx-rl 0.28.0" in machine
+    assert "jax" not in er._machine(["sb3"])  # no sbx run: JAX is not named
+    summary = {"rows": rows, "sessions": [], "steps": 1000, "seeds": 2, "finished_jobs": 5, "total_jobs": 5,
+               "busy_wall_seconds": 0.0, "job_seconds": 300.0, "session_wall_seconds": 0.0, "ceiling": 100.0}
+    readme = er._readme(summary, [])
+    assert "| method | runs | backend | ms per env step |" in readme
+    assert "| SAC | 2 | sbx | 2.00 |" in readme and "| DDPG | 2 | sb3, sbx |" in readme and "| PPO | 1 | sb3 |" in readme
+    assert "jax 0.10.2" in readme
+
+
 def test_per_run_table_says_where_each_seed_ends():
     from pathrl.experiments.exploration_report import _per_seed_markdown, per_run
 

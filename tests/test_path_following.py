@@ -139,6 +139,58 @@ def test_jobs_cover_every_configuration_and_the_classical_trackers():
     assert not names & {j.name for j in other if not j.name.startswith("classical")}
 
 
+def test_ddpg_jobs_go_to_sbx_where_it_is_installed_and_sb3_jobs_keep_their_arguments(tmp_path, monkeypatch):
+    from pathrl.experiments.runner import save_result
+    from pathrl.rl import backends
+
+    s = dict(pf.settings(), steps_per_epoch=1000, epochs=40)  # the full budget: 4e4 env steps per run
+    jobs = pf.make_jobs(1, s)
+    monkeypatch.setattr(backends, "installed", lambda b: b == "sb3")
+    assert [j.kwargs for j in pf.with_backends(jobs, tmp_path)] == [j.kwargs for j in jobs]  # no sbx: as before
+    monkeypatch.setattr(backends, "installed", lambda b: True)
+    chosen = pf.with_backends(jobs, tmp_path)
+    assert [j.name for j in chosen] == [j.name for j in jobs]
+    for old, new in zip(jobs, chosen):
+        if old.kwargs.get("algo") == "ddpg":
+            assert new.kwargs == {**old.kwargs, "backend": "sbx"}, old.name
+        else:  # PPO and the classical trackers: SB3, their arguments unchanged
+            assert new.kwargs == old.kwargs, old.name
+    # a DDPG job finished on SB3 (as the committed ones were) keeps SB3 when resumed
+    ddpg = next(j for j in jobs if j.kwargs.get("algo") == "ddpg")
+    save_result(tmp_path, ddpg.name, {"job": {"name": ddpg.name, "fn": ddpg.fn, "kwargs": ddpg.kwargs}})
+    resumed = {j.name: j for j in pf.with_backends(jobs, tmp_path)}
+    assert resumed[ddpg.name].kwargs == ddpg.kwargs and "backend" not in resumed[ddpg.name].kwargs
+    # quick mode's short runs stay on SB3 (sbx's compiles cost more than they save); Spinning Up's
+    # PPO is our torch update, with no sbx twin, even if sbx were the faster PPO
+    assert pf.job_backend("ddpg", "path_following", 2000) == "sb3"
+    assert pf.job_backend("ddpg", "spinning_up", 40_000) == "sbx"
+    monkeypatch.setitem(backends.FASTEST, "ppo", "sbx")
+    assert pf.job_backend("ppo", "spinning_up", 10**5) == "sb3" and pf.job_backend("ppo", "path_following", 10**5) == "sbx"
+
+
+def test_committed_path_following_jobs_resume_unchanged_with_sbx_installed(monkeypatch):
+    from pathlib import Path
+
+    from pathrl.experiments import path_following_ablations as ab
+    from pathrl.rl import backends
+
+    monkeypatch.setattr(backends, "installed", lambda b: True)
+    root = Path(__file__).resolve().parents[1] / "results" / "path_following"
+    full = dict(pf.settings(), steps_per_epoch=1000, epochs=40, n_eval_random=20, n_eval_star=10, n_epoch_eval=2)
+    grids = [(root, pf.make_jobs(3, full))]
+    grids += [(root / "ablations" / name, ab.make_jobs(name, dict(steps_per_epoch=ab.EPOCH, seeds=1, n_eval_random=5,
+                                                                  n_eval_star=0), cells=ab.exit_trap_cells()))
+              for name in ("exit_trap",)]
+    checked = 0
+    for out, jobs in grids:
+        for job in pf.with_backends(jobs, out):
+            path = out / f"{job.name}.json"
+            if path.exists():  # a finished job: the runner skips it only if these are its arguments
+                assert json.loads(path.read_text())["job"]["kwargs"] == job.kwargs, job.name
+                checked += 1
+    assert checked >= 26
+
+
 @pytest.mark.slow
 def test_quick_reproduction_through_the_cli(tmp_path):
     from pathrl.cli import main
@@ -160,9 +212,11 @@ def test_quick_reproduction_through_the_cli(tmp_path):
     assert star.loc[star.method == "pure pursuit (UnicyclePath)", "completion_rate"].item() == 1.0
     readme = (out / "README.md").read_text()
     assert "Wall time" in readme and "pathrl reproduce path-following --quick" in readme
+    assert "| configuration | seeds | backend |" in readme and "| DDPG UnicyclePath, curriculum | 1 | sb3 |" in readme
     job = json.loads(next(out.glob("ddpg-path-curriculum-*.json")).read_text())
     assert job["switch_step"] == 15 * pf.settings()["steps_per_epoch"]
     assert len(job["arrays"]) > 0
+    assert job["backend"] == "sb3" and "backend" not in job["job"]["kwargs"]  # quick mode's short runs: SB3
     # a rerun resumes: no job is run again
     mtimes = {p.name: p.stat().st_mtime_ns for p in out.glob("*.json")}
     main(["reproduce", "path-following", "--quick", "--out", str(out)])

@@ -80,6 +80,7 @@ def summarize(results: dict) -> list[dict]:
                 "evaluation_sd_median": float(np.median(spread)) if spread else None,
                 "seconds_per_step": float(np.mean([r["seconds_per_step"] for r in runs])),
                 "job_seconds": float(sum(r.get("wall_seconds", 0.0) for r in runs)),
+                "backends": run_backends(runs),
                 "scores": scores.tolist(),
                 "g2_flags": [bool(r["reaches_g2"]) for r in runs],
                 "sb2_job_settings": all(bool(r.get("timeout_as_terminal")) for r in runs),
@@ -544,7 +545,29 @@ def _occupancy_plots(results: dict, out: Path) -> list[str]:
     return sorted(files)
 
 
-def _machine() -> str:
+def run_backends(runs) -> list[str]:
+    """The backends that made ``runs`` (their ``"backend"`` record; a run made before backends
+    were recorded ran on SB3), sorted."""
+    return sorted({r.get("backend") or "sb3" for r in runs})
+
+
+#: The packages that make up each backend, named with their versions in the README.
+BACKEND_PACKAGES = {"sb3": ("torch", "stable-baselines3"), "sbx": ("jax", "jaxlib", "flax", "sbx-rl")}
+
+
+def _version(package: str) -> str:
+    """``package``'s installed version, read from its metadata (nothing is imported), or "not installed"."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version(package)
+    except PackageNotFoundError:
+        return "not installed"
+
+
+def _machine(backends=("sb3",)) -> str:
+    """The machine writing the report, and the versions installed of the packages of the
+    ``backends`` that made the runs (torch and SB3 for "sb3"; jax, jaxlib, flax and sbx for "sbx")."""
     cpu = platform.processor() or platform.machine()
     try:
         for line in Path("/proc/cpuinfo").read_text().splitlines():
@@ -553,12 +576,13 @@ def _machine() -> str:
                 break
     except OSError:
         pass
-    import stable_baselines3
-    import torch
-
+    software = []
+    for backend in sorted(backends):
+        names = ", ".join(f"{p} {_version(p)}" for p in BACKEND_PACKAGES[backend])
+        software.append(f"{backend} ({names}; 1 thread per job)")
     return (
-        f"{cpu}, {os.cpu_count()} cores, {platform.system()} {platform.release()}; Python {sys.version.split()[0]}, "
-        f"torch {torch.__version__} (1 thread per job), stable-baselines3 {stable_baselines3.__version__}"
+        f"{cpu}, {os.cpu_count()} cores, {platform.system()} {platform.release()}; Python {sys.version.split()[0]}; "
+        f"backends of the runs: {'; '.join(software)}"
     )
 
 
@@ -650,9 +674,11 @@ def _readme(summary: dict, heatmaps: list[str], notes: bool = False) -> str:
     longer = [r for r in rows if r["env_steps"] != summary["steps"]]
     longer = " (" + "; ".join(f"{r['method']}: {r['env_steps']}" for r in longer) + ")" if longer else ""
     per_method = "\n".join(
-        f"| {r['method']} | {r['runs']} | {r['seconds_per_step'] * 1e3:.2f} | {r['job_seconds'] / 60:.1f} |"
+        f"| {r['method']} | {r['runs']} | {', '.join(r.get('backends', ['sb3']))} | {r['seconds_per_step'] * 1e3:.2f} | "
+        f"{r['job_seconds'] / 60:.1f} |"
         for r in rows
     )
+    backends = sorted({b for r in rows for b in r.get("backends", ["sb3"])}) or ["sb3"]
     return f"""# PPS paper reproduction: exploration (Table 2) and returns (Figure 3)
 
 Made by:
@@ -666,7 +692,7 @@ Made by:
 {_configuration_text(summary["rows"])}
 Jobs finished: {summary["finished_jobs"]} of {summary["total_jobs"]}.
 
-Machine: {_machine()}.
+Machine: {_machine(backends)}.
 
 Time: {summary["busy_wall_seconds"] / 3600:.2f} h of wall time during which jobs ran (the union of the
 jobs' start-to-finish intervals, so pauses between resumed sessions do not count);
@@ -674,8 +700,8 @@ jobs' start-to-finish intervals, so pauses between resumed sessions do not count
 (`sessions.json`, {summary["session_wall_seconds"] / 60:.1f} min); a call cut off by the end of a session
 records no entry, but its finished jobs count above.
 
-| method | runs | ms per env step | job minutes (sum) |
-|---|---|---|---|
+| method | runs | backend | ms per env step | job minutes (sum) |
+|---|---|---|---|---|
 {per_method}
 
 ## Coverage (Table 2)

@@ -14,15 +14,17 @@ classical tracker is one job. It writes to ``results/path_following/``:
   error, time to finish and reward per step on random polylines and on the star path, for every
   RL configuration (mean +- std over seeds) and the classical trackers; the star path's RL and
   classical rows are one table;
-- ``README.md``: the command, its wall time, the budget, the per-job times and the curves in
-  numbers;
+- ``README.md``: the command, its wall time, the budget, the per-job times and backends and the
+  curves in numbers;
 - one ``<job>.json`` / ``<job>.npz`` per job (the runner's files, which make reruns resume).
 
 Configurations (:data:`CONFIGS`): PPO and DDPG (the ``"path_following"`` preset of
 :func:`pathrl.rl.agents.make_agent`: 64x64 ReLU MLPs with a tanh output, Section IV.A, SB3's
 other defaults) on ``UnicyclePath-v0`` and ``UnicyclePID-v0``, with the curriculum (the fixed
 line for 15 epochs, then random polylines; :class:`pathrl.rl.curriculum.PathCurriculum`) and
-without it (random polylines throughout). Evaluation is deterministic and uses the same seeds
+without it (random polylines throughout). DDPG runs on sbx (JAX) where it is installed, PPO on
+SB3 (:func:`job_backend`, the faster backend per algorithm); each result records its ``backend``.
+Evaluation is deterministic and uses the same seeds
 for every method: the same random polylines and start poses, and the star path from the same
 start poses.
 """
@@ -43,6 +45,7 @@ from pathrl._checks import check_int
 from pathrl.config import QUICK_ENV_VAR, budget, quick_mode
 from pathrl.experiments.runner import Job, run_jobs
 from pathrl.resources import results_dir
+from pathrl.rl.backends import backend_of
 from pathrl.rl.callbacks import progress_callbacks
 
 ENV_IDS = {"path": "pathrl/UnicyclePath-v0", "pid": "pathrl/UnicyclePID-v0"}
@@ -211,6 +214,7 @@ def train_run(
     preset: str = "path_following",
     net: str | None = None,
     warmup_path: str = "line",
+    backend: str | None = None,
 ) -> dict:
     """Train one agent, record Fig. 3's curve, evaluate it; a job of the runner.
 
@@ -220,7 +224,9 @@ def train_run(
     ``preset`` is one of :data:`pathrl.rl.agents.PRESETS`; ``net="paper"`` replaces its networks
     by the paper's (:func:`paper_net`). ``agent_kwargs`` override single arguments of the preset
     (``gamma`` among them: pass the env's ``gamma`` too, for the exit penalty). ``scale`` is only
-    recorded (the caller multiplies ``epochs``).
+    recorded (the caller multiplies ``epochs``). ``backend`` is ``"sb3"``, ``"sbx"`` or None: the
+    faster one installed for ``algo`` and this run's length (:func:`job_backend`); the result
+    records the one used (``"backend"``).
     """
     from stable_baselines3.common.callbacks import CallbackList
 
@@ -235,7 +241,8 @@ def train_run(
     agent_kwargs = dict(agent_kwargs or {})
     if net is not None:
         agent_kwargs["policy_kwargs"] = {**paper_net(algo), **agent_kwargs.get("policy_kwargs", {})}
-    model = make_agent(algo, env, preset=preset, seed=seed, **agent_kwargs)
+    backend = job_backend(algo, preset, steps_per_epoch * epochs) if backend is None else backend
+    model = make_agent(algo, env, preset=preset, seed=seed, backend=backend, **agent_kwargs)
     recorder = EpochRewardRecorder(steps_per_epoch)
     curr = PathCurriculum(steps_per_epoch, warmup_epochs if curriculum else 0, warmup_path=warmup_path)
     evaluator = EpochEvaluator(
@@ -264,6 +271,7 @@ def train_run(
         algo=algo,
         env=env_key,
         preset=preset,
+        backend=backend_of(model),
         net=net,
         warmup_path=warmup_path,
         curriculum=bool(curriculum),
@@ -278,6 +286,37 @@ def train_run(
         eval_seconds=time.perf_counter() - t1,
     )
     return result
+
+
+def job_backend(algo: str, preset: str, steps: int) -> str:
+    """The backend a run of ``algo`` at ``preset`` for ``steps`` env steps gets by default: the
+    faster one installed (:func:`pathrl.rl.backends.default_backend`: sbx for DDPG, SB3 for PPO and
+    for short runs), except where the preset's class has no sbx twin (Spinning Up's PPO, our torch
+    update), which stays on SB3."""
+    from pathrl.rl.agents import has_sbx_twin
+    from pathrl.rl.backends import default_backend
+
+    backend = default_backend(algo, steps)
+    return "sb3" if backend == "sbx" and not has_sbx_twin(algo, preset) else backend
+
+
+def with_backends(jobs: list[Job], out) -> list[Job]:
+    """The ``train_run`` jobs with the backend each runs on (:func:`job_backend`), named in its
+    kwargs only when it is not SB3, so that the SB3 jobs keep the arguments of the results made
+    before backends; a job already finished in ``out`` keeps the backend that made it (a result
+    without the record was made by SB3), so that resuming never mixes backends within a job.
+    As :func:`pathrl.experiments.exploration.make_jobs` and ``reproduce`` do."""
+    from pathrl.experiments.exploration import _keep_finished_backends, _with_backend
+
+    chosen = []
+    for job in jobs:
+        if job.fn.endswith(":train_run") and "backend" not in job.kwargs:
+            kw = job.kwargs
+            steps = kw["steps_per_epoch"] * kw["epochs"]
+            job = Job(job.name, job.fn, _with_backend(kw, job_backend(kw["algo"], kw.get("preset", "path_following"),
+                                                                    steps)))
+        chosen.append(job)
+    return _keep_finished_backends(chosen, Path(out))
 
 
 def paper_net(algo: str) -> dict:
@@ -601,14 +640,16 @@ def write_readme(
         "",
         "Per-job cost (one thread; CPU seconds exclude the per-epoch evaluation):",
         "",
-        "| configuration | seeds | env steps | train CPU s (mean) | train wall s (mean) | CPU ms/step |",
-        "|---|---|---|---|---|---|",
+        "| configuration | seeds | backend | env steps | train CPU s (mean) | train wall s (mean) | CPU ms/step |",
+        "|---|---|---|---|---|---|---|",
     ]
     for c in configs:
         rs = [r for r in results.values() if c.matches(r)]
         if rs:
+            backends = ", ".join(sorted({r.get("backend") or "sb3" for r in rs}))  # no record: made by SB3
             lines.append(
-                f"| {c.label} | {len(rs)} | {rs[0]['train_steps']} | {np.mean([r['train_cpu_seconds'] for r in rs]):.0f} | "
+                f"| {c.label} | {len(rs)} | {backends} | {rs[0]['train_steps']} | "
+                f"{np.mean([r['train_cpu_seconds'] for r in rs]):.0f} | "
                 f"{np.mean([r['train_seconds'] for r in rs]):.0f} | {np.mean([r['ms_per_step'] for r in rs]):.2f} |"
             )
     lines += [
@@ -686,7 +727,8 @@ def reproduce(seeds=None, steps=None, jobs=1, quick=None, out=None, configs=CONF
         s["epochs"] = check_int("steps", steps, low=s["steps_per_epoch"]) // s["steps_per_epoch"]
     default_out = results_dir("path-following", quick=bool(quick or quick_mode()))  # where the loaders read
     out_arg, out = out, Path(default_out if out is None else out)
-    results = run_jobs(make_jobs(s["seeds"], s, configs), out, n_jobs=jobs or 1, desc="path-following jobs")
+    results = run_jobs(with_backends(make_jobs(s["seeds"], s, configs), out), out, n_jobs=jobs or 1,
+                       desc="path-following jobs")
     tables = write_tables(metrics_rows(results, configs), out)
     write_speed_curvature(results, out, configs)
     plot_results(results, out, s, configs)

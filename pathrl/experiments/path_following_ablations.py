@@ -33,6 +33,7 @@ import numpy as np
 
 from pathrl._checks import check_int
 from pathrl.config import budget
+from pathrl.experiments.path_following import with_backends
 from pathrl.experiments.runner import Job, run_jobs
 
 HERE = "pathrl.experiments.path_following"
@@ -195,7 +196,7 @@ def run(name: str, seeds=None, jobs: int = 1, out=None, cells=None, progress: bo
     if seeds is not None:
         s["seeds"] = check_int("seeds", seeds, low=1)
     out = Path(OUT / name if out is None else out)
-    jobs_ = make_jobs(name, s, cells)
+    jobs_ = with_backends(make_jobs(name, s, cells), out)  # DDPG on sbx where it is installed
     if report_only:
         return {j.name: load_result(out, j.name) for j in jobs_}
     return run_jobs(jobs_, out, n_jobs=jobs, progress=progress, desc=f"ablation {name}")

@@ -327,10 +327,20 @@ def _sbx_class(algo: str, cls: type, preset: str) -> type:
     update (``SpinningUpPPO``) has no twin: a ValueError says to use SB3."""
     from pathrl.rl.backends import algo_class
 
-    if cls not in (ALGOS[algo], SB2DDPG):
+    if not _has_sbx_twin(algo, cls):
         raise ValueError(f"preset {preset!r} runs {algo} as {cls.__name__}, a torch update with no sbx twin: "
                          "use backend='sb3'")
     return algo_class(algo, "sbx")
+
+
+def _has_sbx_twin(algo: str, cls: type) -> bool:
+    return cls in (ALGOS[algo], SB2DDPG)
+
+
+def has_sbx_twin(algo: str, preset: str) -> bool:
+    """Can ``preset``'s ``algo`` run on sbx? Not where the preset's class is a torch update of
+    ours (``SpinningUpPPO``); :func:`make_agent` refuses ``backend="sbx"`` there."""
+    return _has_sbx_twin(algo, preset_kwargs(algo, preset).get("cls", ALGOS[algo]))
 
 
 def _action_space(env):
