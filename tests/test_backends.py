@@ -114,7 +114,9 @@ def test_pps_offline_training_and_finetuning_on_sbx():
 
     data = grow_lqr_rrt(400, seed=0)
     acts, seen = [], []
-    for chunk in (None, 50):  # calls of 100 steps, or of 50: the same updates (each size compiles once)
+    # calls of 100 steps (to each checkpoint), or of 1 step each: the same updates. Each call size
+    # compiles once; 1 is the size online SAC's learn() calls (the determinism test's, and finetune's)
+    for chunk in (None, 1):
         m = make_pps_agent(len(data), seed=2, backend="sbx", extra_buffer=200)
         assert backend_of(m) == "sbx" and fill_replay_buffer(m, data) == len(data)
         train_offline(m, 200, checkpoints=[100, 200], on_checkpoint=lambda model, c: seen.append((c, model._n_updates)),
@@ -155,4 +157,14 @@ def test_cli_backend_and_cluster_flags_are_for_exploration(capsys, tmp_path):
     from pathrl.cli import main
 
     assert main(["reproduce", "path-following", "--backend", "sbx", "--out", str(tmp_path)]) == 2
-    assert "--backend, --dask and --scheduler are for the exploration" in capsys.readouterr().err
+    assert "--backend, --dask, --scheduler and --round1-settings are for the exploration" in capsys.readouterr().err
+
+
+@needs_sbx
+def test_path_following_ddpg_trains_on_sbx_and_records_it():
+    from pathrl.experiments.path_following import train_run
+
+    r = train_run("ddpg", "path", True, 0, steps_per_epoch=100, epochs=2, warmup_epochs=1, n_eval_random=1,
+                  n_eval_star=0, n_epoch_eval=1, backend="sbx")  # the curriculum and per-epoch evaluation run too
+    assert r["backend"] == "sbx" and r["train_steps"] == 200 and r["switch_step"] == 100
+    assert len(r["epoch_det_reward_per_step"]) == 2 and np.isfinite(r["epoch_det_reward_per_step"]).all()

@@ -12,9 +12,16 @@ distributed = pytest.importorskip("distributed", reason="dask.distributed is not
 
 
 def _own_folder(dask_worker):
-    """Move a worker into a fresh folder of its own (run on every worker by ``client.run``)."""
+    """Move a worker into a fresh folder of its own, and take its means of writing a result away
+    (run on every worker by ``client.run``): a worker that tried to write one would fail its job."""
     import tempfile
 
+    from pathrl.experiments import runner
+
+    def refused(*args, **kwargs):
+        raise PermissionError("a worker must not write results: the client writes them")
+
+    runner.save_result = runner._atomic_write = refused
     folder = tempfile.mkdtemp(prefix="worker-", dir=dask_worker.local_directory)
     os.chdir(folder)
     return os.getcwd()
@@ -27,12 +34,13 @@ def test_quick_reproduction_on_a_local_cluster_interrupted_and_resumed(tmp_path,
     client_dir = tmp_path / "client"
     client_dir.mkdir()
     monkeypatch.chdir(client_dir)  # "runs" below is relative: only the client's folder has it
-    methods, seeds, steps = [("ppo", False)], 4, 200
+    methods, seeds, steps = [("ppo", False)], 3, 200  # the cheapest runs: the cluster is what is tested
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
                                   local_directory=str(tmp_path / "workers")) as cluster, \
             distributed.Client(cluster) as client:
         folders = client.run(_own_folder)
         assert len(set(folders.values())) == 2 and str(client_dir) not in folders.values()
+        assert set(client.run(os.getpid).values()).isdisjoint({os.getpid()})  # other processes
 
         class Interrupt(Exception):
             pass

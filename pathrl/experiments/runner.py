@@ -202,10 +202,12 @@ def _results_dask(todo: list[Job], scheduler, n_jobs: int):
 
     ``scheduler`` is a scheduler's address (``"tcp://host:8786"``), a ``distributed.Client``, or
     ``"local"``: a ``LocalCluster`` of ``n_jobs`` single-threaded worker processes, closed at the
-    end. Jobs not finished when the caller stops (an interrupt, an error) are cancelled."""
+    end. Jobs not finished when the caller stops (an interrupt, an error) are cancelled. A client
+    made here (for ``"local"`` or an address) is closed at the end; one passed in is left open."""
     from distributed import Client, LocalCluster, as_completed
 
     cluster = client = None
+    own_client = not isinstance(scheduler, Client)
     if scheduler == "local":
         cluster = LocalCluster(n_workers=n_jobs, threads_per_worker=1, processes=True, dashboard_address=None)
         client = Client(cluster)
@@ -226,8 +228,9 @@ def _results_dask(todo: list[Job], scheduler, n_jobs: int):
             yield future.result()
     finally:
         client.cancel([f for f in futures if not f.done()])
-        if cluster is not None:
+        if own_client:
             client.close()
+        if cluster is not None:
             cluster.close()
 
 
