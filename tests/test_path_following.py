@@ -139,7 +139,7 @@ def test_jobs_cover_every_configuration_and_the_classical_trackers():
     assert not names & {j.name for j in other if not j.name.startswith("classical")}
 
 
-def test_ddpg_jobs_go_to_sbx_where_it_is_installed_and_sb3_jobs_keep_their_arguments(tmp_path, monkeypatch):
+def test_jobs_get_the_default_backend_per_algorithm_and_sb3_jobs_keep_their_arguments(tmp_path, monkeypatch):
     from pathrl.experiments.runner import save_result
     from pathrl.rl import backends
 
@@ -148,6 +148,8 @@ def test_ddpg_jobs_go_to_sbx_where_it_is_installed_and_sb3_jobs_keep_their_argum
     monkeypatch.setattr(backends, "installed", lambda b: b == "sb3")
     assert [j.kwargs for j in pf.with_backends(jobs, tmp_path)] == [j.kwargs for j in jobs]  # no sbx: as before
     monkeypatch.setattr(backends, "installed", lambda b: True)
+    assert pf.job_backend("ddpg", "path_following", 40_000) == backends.FASTEST["ddpg"]  # as in exploration
+    monkeypatch.setitem(backends.FASTEST, "ddpg", "sbx")  # were sbx the default DDPG backend
     chosen = pf.with_backends(jobs, tmp_path)
     assert [j.name for j in chosen] == [j.name for j in jobs]
     for old, new in zip(jobs, chosen):

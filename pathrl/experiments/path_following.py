@@ -22,8 +22,9 @@ Configurations (:data:`CONFIGS`): PPO and DDPG (the ``"path_following"`` preset 
 :func:`pathrl.rl.agents.make_agent`: 64x64 ReLU MLPs with a tanh output, Section IV.A, SB3's
 other defaults) on ``UnicyclePath-v0`` and ``UnicyclePID-v0``, with the curriculum (the fixed
 line for 15 epochs, then random polylines; :class:`pathrl.rl.curriculum.PathCurriculum`) and
-without it (random polylines throughout). DDPG runs on sbx (JAX) where it is installed, PPO on
-SB3 (:func:`job_backend`, the faster backend per algorithm); each result records its ``backend``.
+without it (random polylines throughout). Each run is on the default backend of its algorithm,
+as in the exploration experiment (:func:`job_backend`, :data:`pathrl.rl.backends.FASTEST`: SB3 for
+PPO and, since sbx's zero initial biases trap its DDPG, for DDPG too), and records its ``backend``.
 Evaluation is deterministic and uses the same seeds
 for every method: the same random polylines and start poses, and the star path from the same
 start poses.
@@ -290,9 +291,9 @@ def train_run(
 
 def job_backend(algo: str, preset: str, steps: int) -> str:
     """The backend a run of ``algo`` at ``preset`` for ``steps`` env steps gets by default: the
-    faster one installed (:func:`pathrl.rl.backends.default_backend`: sbx for DDPG, SB3 for PPO and
-    for short runs), except where the preset's class has no sbx twin (Spinning Up's PPO, our torch
-    update), which stays on SB3."""
+    one :func:`pathrl.rl.backends.default_backend` gives (:data:`~pathrl.rl.backends.FASTEST` when
+    installed, SB3 for short runs), except where the preset's class has no sbx twin (Spinning Up's
+    PPO, our torch update), which stays on SB3."""
     from pathrl.rl.agents import has_sbx_twin
     from pathrl.rl.backends import default_backend
 
