@@ -19,7 +19,7 @@ import pytest
 REPO = Path(__file__).resolve().parents[1]
 
 
-def _run(cmd, cwd, env, timeout=120):
+def _run(cmd, cwd, env, timeout=600):  # a guard against a hang: each costs seconds of CPU, but under load waits minutes
     done = subprocess.run(cmd, cwd=cwd, env=env, capture_output=True, text=True, timeout=timeout)
     assert done.returncode == 0, f"{cmd} failed ({done.returncode}):\n{done.stdout}\n{done.stderr}"
     return done
@@ -33,8 +33,9 @@ def installed(tmp_path_factory):
     for name in ("pyproject.toml", "README.md", "LICENSE"):
         shutil.copy(REPO / name, src / name)
     env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "PATHRL_RESULTS", "PATHRL_QUICK")}
+    env["PIP_DISABLE_PIP_VERSION_CHECK"] = "1"
     _run([sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "--quiet",
-          "--wheel-dir", str(tmp / "dist"), str(src)], tmp, env, timeout=180)
+          "--wheel-dir", str(tmp / "dist"), str(src)], tmp, env)
     (wheel,) = (tmp / "dist").glob("pathrl-*.whl")
     venv = tmp / "venv"
     _run([sys.executable, "-m", "venv", "--without-pip", str(venv)], tmp, env)
