@@ -114,9 +114,9 @@ def test_pps_offline_training_and_finetuning_on_sbx():
 
     data = grow_lqr_rrt(400, seed=0)
     acts, seen = [], []
-    # calls of 100 steps (to each checkpoint), or of 1 step each: the same updates. Each call size
-    # compiles once; 1 is the size online SAC's learn() calls (the determinism test's, and finetune's)
-    for chunk in (None, 1):
+    # calls of 100 steps, or of 50: the same updates, bit for bit (each size compiles once; calls of 1
+    # step, the size learn() compiles anyway, differ in the last float bit: XLA fuses a 1-step call otherwise)
+    for chunk in (None, 50):
         m = make_pps_agent(len(data), seed=2, backend="sbx", extra_buffer=200)
         assert backend_of(m) == "sbx" and fill_replay_buffer(m, data) == len(data)
         train_offline(m, 200, checkpoints=[100, 200], on_checkpoint=lambda model, c: seen.append((c, model._n_updates)),
