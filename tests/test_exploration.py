@@ -191,9 +191,9 @@ def _env():
 def test_quick_cli_reproduction_under_five_minutes(tmp_path):
     out = tmp_path / "quick"
     t0 = time.perf_counter()
-    # quick mode's 2 seeds of every method (14 jobs), on 500 steps instead of its 2000: the same code
-    # paths, tables, claims and plots at a quarter of the cost (SAC and PPS made 3/4 of it)
-    subprocess.run([PYTHON, "-m", "pathrl.cli", "reproduce", "exploration", "--quick", "--steps", "500", "--out",
+    # quick mode's 2 seeds of every method (14 jobs) at its QUICK_STEPS: every code path, the tables,
+    # claims and plots (benchmarks time it against the 60 s target; this only guards against a hang)
+    subprocess.run([PYTHON, "-m", "pathrl.cli", "reproduce", "exploration", "--quick", "--out",
                     str(out)], check=True, env=_env(), cwd=tmp_path, capture_output=True, timeout=600)
     assert time.perf_counter() - t0 < 300
     for name in ("README.md", "coverage.md", "coverage.csv", "returns.csv", "returns_boxplot.png",

@@ -95,6 +95,10 @@ SB2_JOB_SETTINGS = {
     "sac": {"timeout_as_terminal": True},
 }
 
+#: Env steps of a quick reproduction (``--quick``): every method's code path, tables and plots in
+#: under a minute (issue 15: 2000 steps took 312 s; 500 took 71 s under load 4-5).
+QUICK_STEPS = 500
+
 #: Evaluation protocol of Figure 3.
 N_EVAL, EVAL_SPACING, EPISODE_STEPS = 10, 10, 100
 
@@ -497,7 +501,8 @@ def reproduce(
     """Run (or resume) the reproduction and write its tables, plots and README into ``out``.
 
     Defaults: the paper's 11 seeds and 1e5 steps into ``results/exploration``; with ``quick``
-    (or ``PATHRL_QUICK=1``) 2 seeds and 2000 steps into ``results/exploration-quick``. ``jobs``
+    (or ``PATHRL_QUICK=1``) 2 seeds and 500 steps into ``results/exploration-quick`` (a smoke run of
+    every code path, under a minute: issue 15). ``jobs``
     processes run the jobs (joblib). ``methods`` defaults to the paper's (:data:`METHODS`); add
     :data:`EXTENSIONS` for ours. With ``report_only`` nothing runs: the outputs are written from
     the runs finished so far (for a look at a reproduction still in progress). Returns the
@@ -516,7 +521,7 @@ def reproduce(
     steps = (
         check_int("steps", steps, low=EPISODE_STEPS)
         if steps is not None
-        else (2000 if quick else budget(100_000, 2000))
+        else (QUICK_STEPS if quick else budget(100_000, QUICK_STEPS))
     )
     n_jobs = 1 if jobs is None else check_int("jobs", jobs, low=1)
     out = Path(out) if out is not None else results_dir("exploration", quick)  # where the loaders read
