@@ -39,7 +39,7 @@ from pathlib import Path
 
 import numpy as np
 
-from pathrl._checks import check_int, check_real
+from pathrl._checks import check_int
 from pathrl.config import budget, quick_mode
 from pathrl.experiments.runner import Job, code_provenance, load_result, run_jobs
 from pathrl.resources import results_dir
@@ -220,9 +220,8 @@ def run_online(
     import gymnasium as gym
 
     from pathrl.analysis.evaluation import evaluate_episode, evaluation_schedule
-    from pathrl.rl.agents import ClippedObservation, TimeoutAsTerminal, gaussian_noise, make_agent
+    from pathrl.rl.agents import TimeoutAsTerminal, gaussian_noise, make_agent
     from pathrl.rl.callbacks import EpisodeEvaluator, StateRecorder
-    from pathrl.rl.observation_clip import clip_predictions, sbx_clip_kwargs
 
     if algo not in ONLINE:
         raise ValueError(f"algo must be one of {ONLINE}, got {algo!r}")
@@ -240,20 +239,8 @@ def run_online(
         if algo != "ddpg":
             raise ValueError(f"noise_sigma is for DDPG, got algo={algo!r}")
         agent_kw["action_noise"] = gaussian_noise(noise_sigma, 1)
-    backend = check_backend(backend, algo, steps)
-    if obs_clip is not None:
-        bound = check_real("obs_clip", obs_clip, low=0.0, low_open=True)
-        if backend == "sbx":
-            if algo == "ppo":
-                raise ValueError("obs_clip is SB2's DDPG setting: on backend 'sbx' it is for off-policy algos, got ppo")
-            agent_kw.update(sbx_clip_kwargs(-bound, bound))
-        else:
-            agent_kw["policy_kwargs"] = {**agent_kw.get("policy_kwargs", {}),
-                                         "features_extractor_class": ClippedObservation,
-                                         "features_extractor_kwargs": dict(low=-bound, high=bound)}
-    model = make_agent(algo, env, preset=preset, seed=seed, backend=backend, **agent_kw)
-    if obs_clip is not None and backend == "sbx":
-        clip_predictions(model, -bound, bound)
+    model = make_agent(algo, env, preset=preset, seed=seed, backend=check_backend(backend, algo, steps),
+                       obs_clip=obs_clip, **agent_kw)
     eval_env = _eval_env()
     recorder = StateRecorder()
     schedule = evaluation_schedule(steps // EPISODE_STEPS, n_eval, eval_spacing)

@@ -281,7 +281,8 @@ def gaussian_noise(sigma: float, action_dim: int) -> NormalActionNoise:
     return NormalActionNoise(mean=np.zeros(action_dim), sigma=sigma * np.ones(action_dim))
 
 
-def make_agent(algo: str, env, preset: str = "sb2", seed: int = 0, backend: str | None = "sb3", **overrides):
+def make_agent(algo: str, env, preset: str = "sb2", seed: int = 0, backend: str | None = "sb3",
+               obs_clip: float | None = None, **overrides):
     """An SB3 ``algo`` ("ppo", "ddpg" or "sac") on ``env`` with the ``preset``'s settings.
 
     ``overrides`` replace single constructor arguments; ``policy_kwargs`` given here are merged
@@ -292,9 +293,12 @@ def make_agent(algo: str, env, preset: str = "sb2", seed: int = 0, backend: str 
     ``backend`` is ``"sb3"`` (torch, the default), ``"sbx"`` (JAX, one thread; the same settings
     through :func:`~pathrl.rl.backends.sbx_kwargs`) or None: the faster one installed for ``algo``
     (:func:`~pathrl.rl.backends.default_backend`). :func:`~pathrl.rl.backends.backend_of` tells
-    which a model runs on.
+    which a model runs on. ``obs_clip`` clips the observation the networks see to ±``obs_clip``, as
+    SB2's DDPG did: :class:`ClippedObservation` on SB3, the replay buffer's samples and ``predict``
+    on sbx (:mod:`pathrl.rl.observation_clip`); the buffer keeps the raw observations.
     """
     from pathrl.rl.backends import check_backend, sbx_kwargs
+    from pathrl.rl.observation_clip import clip_predictions, sbx_clip_kwargs
 
     single_thread()
     kwargs = preset_kwargs(algo, preset)
@@ -315,8 +319,18 @@ def make_agent(algo: str, env, preset: str = "sb2", seed: int = 0, backend: str 
         kwargs["action_noise"] = gaussian_noise(sigma, action_dim)
     kwargs.update(overrides)
     kwargs.setdefault("verbose", 0)
+    if obs_clip is not None:
+        bound = check_real("obs_clip", obs_clip, low=0.0, low_open=True)
+        if backend == "sbx":
+            if algo == "ppo":
+                raise ValueError("obs_clip is SB2's DDPG setting: on backend 'sbx' it is for off-policy algos, got ppo")
+            kwargs.update(sbx_clip_kwargs(-bound, bound))
+        else:
+            kwargs["policy_kwargs"] = {**kwargs.get("policy_kwargs", {}), "features_extractor_class": ClippedObservation,
+                                       "features_extractor_kwargs": dict(low=-bound, high=bound)}
     if backend == "sbx":
-        return cls("MlpPolicy", env, seed=seed, **sbx_kwargs(algo, kwargs))
+        model = cls("MlpPolicy", env, seed=seed, **sbx_kwargs(algo, kwargs))
+        return model if obs_clip is None else clip_predictions(model, -bound, bound)
     kwargs.setdefault("device", "cpu")
     return cls("MlpPolicy", env, seed=seed, **kwargs)
 
