@@ -139,11 +139,21 @@ def test_jobs_cover_every_configuration_and_the_classical_trackers():
     assert not names & {j.name for j in other if not j.name.startswith("classical")}
 
 
+def test_only_quick_mode_cuts_the_epoch_evaluations(monkeypatch):
+    monkeypatch.setenv("PATHRL_QUICK", "0")
+    full = pf.settings()
+    assert full["epoch_eval_steps"] is None and full["steps_per_epoch"] == 1000
+    assert all("epoch_eval_steps" not in j.kwargs and "-ee" not in j.name for j in pf.make_jobs(1, full))
+    monkeypatch.setenv("PATHRL_QUICK", "1")
+    quick = pf.make_jobs(1, pf.settings())
+    assert {j.kwargs.get("epoch_eval_steps") for j in quick if j.fn.endswith(":train_run")} == {100}
+
+
 def test_jobs_get_the_default_backend_per_algorithm_and_sb3_jobs_keep_their_arguments(tmp_path, monkeypatch):
     from pathrl.experiments.runner import save_result
     from pathrl.rl import backends
 
-    s = dict(pf.settings(), steps_per_epoch=1000, epochs=40)  # the full budget: 4e4 env steps per run
+    s = dict(pf.settings(), steps_per_epoch=1000, epochs=40, epoch_eval_steps=None)  # the full budget: 4e4 env steps per run
     jobs = pf.make_jobs(1, s)
     monkeypatch.setattr(backends, "installed", lambda b: b == "sb3")
     assert [j.kwargs for j in pf.with_backends(jobs, tmp_path)] == [j.kwargs for j in jobs]  # no sbx: as before
@@ -178,7 +188,8 @@ def test_committed_path_following_jobs_resume_unchanged_with_sbx_installed(monke
 
     monkeypatch.setattr(backends, "installed", lambda b: True)
     root = Path(__file__).resolve().parents[1] / "results" / "path_following"
-    full = dict(pf.settings(), steps_per_epoch=1000, epochs=40, n_eval_random=20, n_eval_star=10, n_epoch_eval=2)
+    full = dict(pf.settings(), steps_per_epoch=1000, epochs=40, n_eval_random=20, n_eval_star=10, n_epoch_eval=2,
+                epoch_eval_steps=None)
     grids = [(root, pf.make_jobs(3, full))]
     grids += [(root / "ablations" / name, ab.make_jobs(name, dict(steps_per_epoch=ab.EPOCH, seeds=1, n_eval_random=5,
                                                                   n_eval_star=0), cells=ab.exit_trap_cells()))
@@ -217,6 +228,7 @@ def test_quick_reproduction_through_the_cli(tmp_path):
     assert "| configuration | seeds | backend |" in readme and "| DDPG UnicyclePath, curriculum | 1 | sb3 |" in readme
     job = json.loads(next(out.glob("ddpg-path-curriculum-*.json")).read_text())
     assert job["switch_step"] == 15 * pf.settings()["steps_per_epoch"]
+    assert job["job"]["kwargs"]["epoch_eval_steps"] == 100 and job["job"]["name"].endswith("-ee100")
     assert len(job["arrays"]) > 0
     assert job["backend"] == "sb3" and "backend" not in job["job"]["kwargs"]  # quick mode's short runs: SB3
     # a rerun resumes: no job is run again

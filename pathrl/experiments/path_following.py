@@ -130,16 +130,20 @@ def settings() -> dict:
     take about 75 CPU-minutes. At 4e4 steps a DDPG run takes about 2.1 CPU-minutes and a PPO run
     25 s; the whole reproduction took 30 CPU-minutes of training (51 wall minutes on the shared
     machine). DDPG's curve has levelled off by then; PPO's has not, hence the longer PPO run.
-    Quick mode: epochs of 100 steps (2000 steps per run), one seed, a few evaluation episodes.
+    Quick mode: epochs of 50 steps (1000 steps per run), one seed, a few evaluation episodes,
+    and each epoch's evaluation episode cut at ``epoch_eval_steps=100`` steps (in full mode it is
+    None: the env's own 400). Quick mode only shows that the code runs, and its runs were mostly
+    evaluation: 20 epochs of one 400-step episode against 2000 training steps.
     """
     return dict(
-        steps_per_epoch=budget(1000, 100),
+        steps_per_epoch=budget(1000, 50),
         epochs=budget(40, 20),
         warmup_epochs=WARMUP_EPOCHS,
         seeds=budget(3, 1),
         n_eval_random=budget(20, 3),
         n_eval_star=budget(10, 2),
         n_epoch_eval=budget(2, 1),
+        epoch_eval_steps=budget(None, 100),
     )
 
 
@@ -216,6 +220,7 @@ def train_run(
     net: str | None = None,
     warmup_path: str = "line",
     backend: str | None = None,
+    epoch_eval_steps: int | None = None,
 ) -> dict:
     """Train one agent, record Fig. 3's curve, evaluate it; a job of the runner.
 
@@ -225,7 +230,8 @@ def train_run(
     ``preset`` is one of :data:`pathrl.rl.agents.PRESETS`; ``net="paper"`` replaces its networks
     by the paper's (:func:`paper_net`). ``agent_kwargs`` override single arguments of the preset
     (``gamma`` among them: pass the env's ``gamma`` too, for the exit penalty). ``scale`` is only
-    recorded (the caller multiplies ``epochs``). ``backend`` is ``"sb3"``, ``"sbx"`` or None: the
+    recorded (the caller multiplies ``epochs``). ``epoch_eval_steps`` cuts each epoch's
+    evaluation episodes at that many steps (None: the env's limit). ``backend`` is ``"sb3"``, ``"sbx"`` or None: the
     faster one installed for ``algo`` and this run's length (:func:`job_backend`); the result
     records the one used (``"backend"``).
     """
@@ -246,9 +252,10 @@ def train_run(
     model = make_agent(algo, env, preset=preset, seed=seed, backend=backend, **agent_kwargs)
     recorder = EpochRewardRecorder(steps_per_epoch)
     curr = PathCurriculum(steps_per_epoch, warmup_epochs if curriculum else 0, warmup_path=warmup_path)
+    eval_kwargs = env_kwargs if epoch_eval_steps is None else dict(env_kwargs, max_episode_steps=epoch_eval_steps)
     evaluator = EpochEvaluator(
         steps_per_epoch,
-        _make_env(env_key, "random", env_kwargs).unwrapped,
+        _make_env(env_key, "random", eval_kwargs).unwrapped,
         range(EPOCH_EVAL_SEED0, EPOCH_EVAL_SEED0 + n_epoch_eval),
         path_of=lambda: curr.warmup_path if curr.in_warmup else curr.path,
     )
@@ -361,6 +368,7 @@ def make_jobs(seeds: int, s: dict, configs=CONFIGS) -> list[Job]:
     here = "pathrl.experiments.path_following"
     ev = dict(n_eval_random=s["n_eval_random"], n_eval_star=s["n_eval_star"])
     etag = f"ev{s['n_eval_random']}x{s['n_eval_star']}"
+    cap = "" if s.get("epoch_eval_steps") is None else f"-ee{s['epoch_eval_steps']}"
     jobs = []
     for c in configs:
         epochs = s["epochs"] * c.scale
@@ -378,7 +386,9 @@ def make_jobs(seeds: int, s: dict, configs=CONFIGS) -> list[Job]:
                 scale=c.scale,
                 **ev,
             )
-            name = f"{c.name}-s{seed}-{epochs}x{s['steps_per_epoch']}-{etag}"
+            if s.get("epoch_eval_steps") is not None:  # quick mode only: full jobs keep their arguments
+                kwargs["epoch_eval_steps"] = s["epoch_eval_steps"]
+            name = f"{c.name}-s{seed}-{epochs}x{s['steps_per_epoch']}-{etag}{cap}"
             jobs.append(Job(name, f"{here}:train_run", kwargs))
     for env_key in sorted({c.env for c in configs}):
         jobs.append(
