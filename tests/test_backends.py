@@ -168,3 +168,25 @@ def test_path_following_ddpg_trains_on_sbx_and_records_it():
                   n_eval_star=0, n_epoch_eval=1, backend="sbx")  # the curriculum and per-epoch evaluation run too
     assert r["backend"] == "sbx" and r["train_steps"] == 200 and r["switch_step"] == 100
     assert len(r["epoch_det_reward_per_step"]) == 2 and np.isfinite(r["epoch_det_reward_per_step"]).all()
+
+
+@pytest.mark.parametrize("backend", ["sb3", pytest.param("sbx", marks=needs_sbx)])
+def test_sac_critic_and_temperature_read_the_same_on_both_backends(backend):
+    """``sac_q_value`` is the smaller critic head at the deterministic action; ``sac_entropy_coef``
+    starts at the preset's initial temperature (SB2's "auto" starts at 1) and moves with training."""
+    from pathrl.rl.backends import sac_entropy_coef, sac_q_value
+
+    m = make_agent("sac", DoubleIntegratorEnv(), seed=0, backend=backend, learning_starts=50)
+    assert sac_entropy_coef(m) == pytest.approx(1.0)
+    q0 = sac_q_value(m, (1.0, 0.5))
+    assert np.isfinite(q0) and sac_q_value(m, (1.0, 0.5)) == q0  # the same state: the same value
+    if backend == "sb3":
+        import torch as th
+
+        obs = th.as_tensor(OBS[:1])
+        with th.no_grad():
+            q1, q2 = m.critic(obs, m.actor(obs, deterministic=True))
+        assert q0 == pytest.approx(float(th.minimum(q1, q2)), rel=1e-6)
+    m.learn(SHORT["sac"])
+    assert sac_entropy_coef(m) < 1.0  # automatic tuning lowers it from its start
+    assert sac_q_value(m, (1.0, 0.5)) != q0

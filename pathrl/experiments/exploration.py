@@ -199,6 +199,7 @@ def run_online(
     obs_clip: float | None = None,
     overrides: dict | None = None,
     backend: str | None = None,
+    init: str | None = None,
 ) -> dict:
     """One run of PPO, DDPG or SAC for ``steps`` env steps (one job of the reproduction).
 
@@ -215,7 +216,8 @@ def run_online(
     :data:`ONLINE_VARIANTS` that matches ``algo`` and ``preset`` (``"sac_sb3"``, ``"sac_2x"``; the
     caller gives ``steps`` already multiplied, as :func:`make_jobs` does). ``backend`` is
     ``"sb3"``, ``"sbx"`` or None, the faster one installed (:func:`pathrl.rl.backends.default_backend`);
-    the result records the one used.
+    the result records the one used. ``init="sb2"`` initialises the networks as SB2 did (SB3 only,
+    :mod:`pathrl.rl.initialisation`); the result records it when given.
     """
     import gymnasium as gym
 
@@ -240,7 +242,7 @@ def run_online(
             raise ValueError(f"noise_sigma is for DDPG, got algo={algo!r}")
         agent_kw["action_noise"] = gaussian_noise(noise_sigma, 1)
     model = make_agent(algo, env, preset=preset, seed=seed, backend=check_backend(backend, algo, steps),
-                       obs_clip=obs_clip, **agent_kw)
+                       obs_clip=obs_clip, init=init, **agent_kw)
     eval_env = _eval_env()
     recorder = StateRecorder()
     schedule = evaluation_schedule(steps // EPISODE_STEPS, n_eval, eval_spacing)
@@ -259,6 +261,7 @@ def run_online(
         "timeout_as_terminal": bool(timeout_as_terminal),
         "obs_clip": obs_clip,
         "overrides": overrides_record(overrides),
+        **({"init": init} if init is not None else {}),
         # PPO collects whole 128-step rollouts, so it may run a few steps past ``steps``
         **_coverage_fields(recorder.states[:steps], steps // ONLINE_VARIANTS.get(method, (0, 0, 1))[2], "training"),
         **_score_fields(evaluator.results),

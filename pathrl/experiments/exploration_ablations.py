@@ -141,39 +141,26 @@ ABLATIONS: dict[str, Ablation] = {
             (Variant("pps_h30", "PPS, steering horizon 30", ("pps", False), {"horizon": 30},
                      "pathrl.experiments.exploration:run_pps"),),
         ),
+        Ablation(
+            "sac_init",
+            "SAC's backend and its networks' initialisation, apart: the paper configuration runs SAC on sbx (flax "
+            "`Dense`: LeCun-normal kernels, zero biases); one variant runs it on SB3 (PyTorch's `nn.Linear`: "
+            "Kaiming-uniform kernels, uniform non-zero biases), the other on SB3 initialised as SB2's "
+            "`tf.layers.dense` (Glorot-uniform kernels, zero biases: stable_baselines/common/tf_layers.py line 57, "
+            "sac/policies.py lines 198, 201, 252 and 256; `pathrl.rl.initialisation`).",
+            "Table 2's SAC cell (20.4% in the paper): the backend check found sbx's SAC covering 18-24% against "
+            "SB3's 7.8-17.7% at the first configuration. Is it the zero biases?",
+            (
+                Variant("sac_sb3", "SAC on SB3 (PyTorch's init)", ("sac", False), {"backend": "sb3"}),
+                Variant("sac_sb3_sb2init", "SAC on SB3, SB2's init", ("sac", False), {"backend": "sb3", "init": "sb2"}),
+            ),
+            source=_SB2,
+        ),
     )
 }
 
 
 # ------------------------------------------------------------------------------- the budget run
-def _q_at_start(model, state=(0.0, 0.0)) -> float:
-    """The critic's Q(s0, pi(s0)) of a SAC ``model`` (SB3 or sbx): the smallest of its Q heads at
-    the deterministic action (the value SAC's targets use), at ``state``."""
-    from pathrl.rl.backends import backend_of
-
-    obs = np.asarray([state], dtype=np.float32)
-    action, _ = model.predict(obs, deterministic=True)
-    a = np.asarray(action, dtype=np.float32).reshape(1, -1)
-    if backend_of(model) == "sbx":  # the flax critic: Q values of shape (n_critics, batch, 1)
-        qf_state = model.policy.qf_state
-        return float(np.min(np.asarray(qf_state.apply_fn(qf_state.params, obs, a))))
-    import torch as th
-
-    with th.no_grad():
-        q1, q2 = model.critic(th.as_tensor(obs), th.as_tensor(a))
-    return float(th.minimum(q1, q2).item())
-
-
-def _ent_coef(model) -> float:
-    """SAC's entropy coefficient alpha, on either backend."""
-    from pathrl.rl.backends import backend_of
-
-    if backend_of(model) == "sbx":
-        state = model.ent_coef_state
-        return float(np.asarray(state.apply_fn({"params": state.params})))
-    return float(np.exp(model.log_ent_coef.detach().numpy()).item())
-
-
 def discounted_rollout_return(model, gamma: float = GAMMA, steps: int = MC_STEPS, start=(0.0, 0.0)) -> float:
     """The Monte-Carlo discounted return of ``model``'s deterministic policy from ``start`` over
     ``steps`` env steps (the double integrator never terminates): what its Q(s0, pi(s0)) should
@@ -208,7 +195,7 @@ def run_pps_budget(seed: int, steps: int, budgets=(100_000, 300_000, 1_000_000),
     from pathrl.analysis.evaluation import evaluate_episode
     from pathrl.envs.double_integrator import DoubleIntegratorEnv
     from pathrl.planning.rrt import grow_lqr_rrt
-    from pathrl.rl.backends import backend_of, check_backend
+    from pathrl.rl.backends import backend_of, check_backend, sac_entropy_coef, sac_q_value
     from pathrl.rl.pps import critic_settled_step, fill_replay_buffer, make_pps_agent, train_offline
 
     steps = check_int("steps", steps, low=EPISODE_STEPS)
@@ -226,8 +213,8 @@ def run_pps_budget(seed: int, steps: int, budgets=(100_000, 300_000, 1_000_000),
 
     def probe(m, step):
         ep = evaluate_episode(m, eval_env)
-        row = {"step": step, "return": float(ep["return"]), "goal": ep["goal"], "q_s0": _q_at_start(m),
-               "ent_coef": _ent_coef(m)}
+        row = {"step": step, "return": float(ep["return"]), "goal": ep["goal"], "q_s0": sac_q_value(m),
+               "ent_coef": sac_entropy_coef(m)}
         if step % mc_every == 0:
             row["mc_return"] = discounted_rollout_return(m)
         trace.append(row)

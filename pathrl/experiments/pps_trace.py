@@ -53,6 +53,7 @@ def probe(model, eval_env, state=(0.0, 0.0), actions=PROBE_ACTIONS) -> dict:
     import torch as th
 
     from pathrl.analysis.evaluation import evaluate_episode
+    from pathrl.rl.backends import sac_entropy_coef
 
     s = th.as_tensor(np.asarray([state], dtype=np.float32)).repeat(len(actions), 1)
     a = th.as_tensor(np.asarray(actions, dtype=np.float32)[:, None])
@@ -65,7 +66,7 @@ def probe(model, eval_env, state=(0.0, 0.0), actions=PROBE_ACTIONS) -> dict:
         "q2": q2.ravel().tolist(),
         "policy_mean": float(mean.ravel()[0]),
         "policy_log_std": float(log_std.ravel()[0]),
-        "ent_coef": float(th.exp(model.log_ent_coef.detach()).item()),
+        "ent_coef": sac_entropy_coef(model),
         "return": float(episode["return"]),
         "goal": episode["goal"],
         "final_state": episode["final_state"],

@@ -282,7 +282,7 @@ def gaussian_noise(sigma: float, action_dim: int) -> NormalActionNoise:
 
 
 def make_agent(algo: str, env, preset: str = "sb2", seed: int = 0, backend: str | None = "sb3",
-               obs_clip: float | None = None, **overrides):
+               obs_clip: float | None = None, init: str | None = None, **overrides):
     """An SB3 ``algo`` ("ppo", "ddpg" or "sac") on ``env`` with the ``preset``'s settings.
 
     ``overrides`` replace single constructor arguments; ``policy_kwargs`` given here are merged
@@ -295,15 +295,19 @@ def make_agent(algo: str, env, preset: str = "sb2", seed: int = 0, backend: str 
     (:func:`~pathrl.rl.backends.default_backend`). :func:`~pathrl.rl.backends.backend_of` tells
     which a model runs on. ``obs_clip`` clips the observation the networks see to ±``obs_clip``, as
     SB2's DDPG did: :class:`ClippedObservation` on SB3, the replay buffer's samples and ``predict``
-    on sbx (:mod:`pathrl.rl.observation_clip`); the buffer keeps the raw observations.
+    on sbx (:mod:`pathrl.rl.observation_clip`); the buffer keeps the raw observations. ``init="sb2"``
+    initialises the torch layers as SB2's ``tf.layers.dense`` did (:mod:`pathrl.rl.initialisation`;
+    SB3 only); None keeps the backend's own.
     """
     from pathrl.rl.backends import check_backend, sbx_kwargs
+    from pathrl.rl.initialisation import apply_init, check_init
     from pathrl.rl.observation_clip import clip_predictions, sbx_clip_kwargs
 
     single_thread()
     kwargs = preset_kwargs(algo, preset)
     seed = check_int("seed", seed, low=0)
     backend = check_backend(backend, algo)
+    check_init(init, backend)  # a bad init fails before the model is built
     cls = kwargs.pop("cls", ALGOS[algo])
     if backend == "sbx":
         cls = _sbx_class(algo, cls, preset)
@@ -332,7 +336,7 @@ def make_agent(algo: str, env, preset: str = "sb2", seed: int = 0, backend: str 
         model = cls("MlpPolicy", env, seed=seed, **sbx_kwargs(algo, kwargs))
         return model if obs_clip is None else clip_predictions(model, -bound, bound)
     kwargs.setdefault("device", "cpu")
-    return cls("MlpPolicy", env, seed=seed, **kwargs)
+    return apply_init(cls("MlpPolicy", env, seed=seed, **kwargs), init, backend)
 
 
 def _sbx_class(algo: str, cls: type, preset: str) -> type:

@@ -278,3 +278,31 @@ def describe(model) -> dict:
             acts = {type(m) for m in policy.mlp_extractor.modules() if isinstance(m, (nn.ReLU, nn.Tanh, nn.ELU))}
         out["activation"] = "/".join(sorted(a.__name__.lower() for a in acts))
     return out
+
+
+def sac_q_value(model, state=(0.0, 0.0)) -> float:
+    """The critic's Q(s, pi(s)) of a SAC ``model`` on either backend: the smallest of its Q heads
+    (the value SAC's targets use) at the deterministic action, at ``state``."""
+    import numpy as np
+
+    obs = np.asarray([state], dtype=np.float32)
+    action, _ = model.predict(obs, deterministic=True)
+    a = np.asarray(action, dtype=np.float32).reshape(1, -1)
+    if backend_of(model) == "sbx":  # the flax critic: Q values of shape (n_critics, batch, 1)
+        qf_state = model.policy.qf_state
+        return float(np.min(np.asarray(qf_state.apply_fn(qf_state.params, obs, a))))
+    import torch as th
+
+    with th.no_grad():
+        q1, q2 = model.critic(th.as_tensor(obs), th.as_tensor(a))
+    return float(th.minimum(q1, q2).item())
+
+
+def sac_entropy_coef(model) -> float:
+    """SAC's entropy coefficient alpha (the temperature) on either backend."""
+    import numpy as np
+
+    if backend_of(model) == "sbx":
+        state = model.ent_coef_state
+        return float(np.asarray(state.apply_fn({"params": state.params})))
+    return float(np.exp(model.log_ent_coef.detach().numpy()).item())

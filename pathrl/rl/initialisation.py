@@ -1,0 +1,49 @@
+"""Network initialisation as Stable Baselines 2 had it, for SB3 models.
+
+SB2 built every layer of SAC's actor and critics with ``tf.layers.dense`` and its defaults: a
+Glorot-uniform kernel and a zero bias (``stable_baselines/common/tf_layers.py`` line 57, the hidden
+layers; ``stable_baselines/sac/policies.py`` lines 198 and 201, the mean and log-std heads, and
+252 and 256, the Q heads; github:hill-a/stable-baselines at 259f278). SB3 keeps PyTorch's
+``nn.Linear`` default (Kaiming-uniform kernel with ``a = sqrt(5)`` and a uniform, non-zero bias),
+and sbx flax's ``Dense`` default (LeCun-normal kernel, zero bias). :func:`sb2_dense_init` gives an
+SB3 model SB2's, so that an ablation can tell the initialisation from the backend
+(``sac_init`` in :mod:`pathrl.experiments.exploration_ablations`).
+"""
+
+from __future__ import annotations
+
+#: The initialisations :func:`apply_init` knows: None keeps the backend's own.
+INITS = (None, "sb2")
+
+
+def sb2_dense_init(model):
+    """Re-initialise every ``nn.Linear`` of an SB3 ``model``'s policy as ``tf.layers.dense`` does
+    (Glorot-uniform weights, zero biases), then copy the online networks into their targets, as
+    SB3 does at construction. Draws from torch's global generator, which ``make_agent`` has
+    seeded, so the same seed gives the same networks. Returns ``model``."""
+    import torch as th
+    from torch import nn
+
+    with th.no_grad():
+        for module in model.policy.modules():
+            if isinstance(module, nn.Linear):
+                nn.init.xavier_uniform_(module.weight)
+                nn.init.zeros_(module.bias)
+        for online, target in (("critic", "critic_target"), ("actor", "actor_target")):
+            if getattr(model.policy, target, None) is not None:
+                getattr(model.policy, target).load_state_dict(getattr(model.policy, online).state_dict())
+    return model
+
+
+def check_init(init: str | None, backend: str) -> str | None:
+    """``init`` if it is one of :data:`INITS` and ``backend`` can apply it, else a ValueError."""
+    if init not in INITS:
+        raise ValueError(f"init must be one of {list(INITS)}, got {init!r}")
+    if init is not None and backend != "sb3":
+        raise ValueError(f"init={init!r} re-initialises torch layers: it needs backend='sb3', got {backend!r}")
+    return init
+
+
+def apply_init(model, init: str | None, backend: str):
+    """``model`` with the initialisation ``init`` (one of :data:`INITS`) on ``backend``."""
+    return model if check_init(init, backend) is None else sb2_dense_init(model)

@@ -1,0 +1,69 @@
+"""pathrl.rl.initialisation: SB2's ``tf.layers.dense`` initialisation on SB3 models, and the
+``sac_init`` ablation's jobs that use it."""
+
+import math
+
+import numpy as np
+import pytest
+import torch as th
+from torch import nn
+
+from pathrl.envs.double_integrator import DoubleIntegratorEnv
+from pathrl.rl.agents import make_agent
+from pathrl.rl.initialisation import check_init
+
+
+def _linears(module):
+    return [m for m in module.modules() if isinstance(m, nn.Linear)]
+
+
+@pytest.mark.parametrize("algo", ["sac", "ddpg"])
+def test_sb2_init_zero_biases_glorot_weights_and_targets_copied(algo):
+    torch_init = make_agent(algo, DoubleIntegratorEnv(), seed=0)
+    assert any(bool(th.any(m.bias != 0)) for m in _linears(torch_init.policy))  # PyTorch's default: non-zero biases
+    m = make_agent(algo, DoubleIntegratorEnv(), seed=0, init="sb2")
+    layers = _linears(m.policy)
+    assert layers and all(bool(th.all(layer.bias == 0)) for layer in layers)
+    for layer in layers:  # Glorot uniform: |w| <= sqrt(6 / (fan_in + fan_out)), and it fills that range
+        fan_out, fan_in = layer.weight.shape
+        bound = math.sqrt(6.0 / (fan_in + fan_out))
+        w = layer.weight.abs().max().item()
+        assert w <= bound + 1e-6 and (fan_in * fan_out < 8 or w > 0.5 * bound)
+    for online, target in (("critic", "critic_target"), ("actor", "actor_target")):
+        if getattr(m.policy, target, None) is not None:
+            for a, b in zip(getattr(m.policy, online).parameters(), getattr(m.policy, target).parameters()):
+                assert th.equal(a, b), target
+    again = make_agent(algo, DoubleIntegratorEnv(), seed=0, init="sb2")
+    other = make_agent(algo, DoubleIntegratorEnv(), seed=1, init="sb2")
+    obs = np.array([[1.0, 0.5]], dtype=np.float32)
+    assert np.array_equal(m.predict(obs, deterministic=True)[0], again.predict(obs, deterministic=True)[0])
+    w0, w1 = (_linears(x.policy)[0].weight for x in (m, other))
+    assert not th.equal(w0, w1)
+
+
+def test_bad_init_is_a_clear_error():
+    with pytest.raises(ValueError, match=r"init must be one of \[None, 'sb2'\], got 'glorot'"):
+        make_agent("sac", DoubleIntegratorEnv(), init="glorot")
+    with pytest.raises(ValueError, match="needs backend='sb3', got 'sbx'"):
+        check_init("sb2", "sbx")
+    assert check_init(None, "sbx") is None
+
+
+def test_sac_init_ablation_jobs_change_only_backend_and_init():
+    from pathrl.experiments.exploration_ablations import ablation_jobs
+
+    triples = ablation_jobs("sac_init", [0], 100_000)
+    assert [v.key for v, _, _ in triples] == ["sac_sb3", "sac_sb3_sb2init"]
+    for v, job, control in triples:
+        changed = {k for k in set(job.kwargs) | set(control.kwargs) if job.kwargs.get(k) != control.kwargs.get(k)}
+        assert changed <= {"backend", "init"} and job.kwargs["backend"] == "sb3", v.key
+        assert control.kwargs["algo"] == "sac" and control.kwargs["timeout_as_terminal"] is True
+    assert triples[1][1].kwargs["init"] == "sb2" and "init" not in triples[0][1].kwargs
+
+
+def test_run_online_records_the_init():
+    from pathrl.experiments.exploration import run_online
+
+    r = run_online("sac", False, 0, 200, backend="sb3", init="sb2")
+    assert r["init"] == "sb2" and r["backend"] == "sb3"
+    assert "init" not in run_online("sac", False, 0, 200, backend="sb3")
