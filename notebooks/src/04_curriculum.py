@@ -36,7 +36,8 @@ from pathrl.widgets import ppo_panels as pp
 
 # the budgets (papermill's `parameters` cell: `papermill -p NAME VALUE`); PATHRL_QUICK=1 gives the tests' budget
 live = dict(steps_per_epoch=budget(400, 100), epochs=budget(25, 25), warmup_epochs=pf.WARMUP_EPOCHS,
-            n_eval_random=budget(5, 3), n_eval_star=budget(3, 2), n_epoch_eval=1)  # the live runs
+            n_eval_random=budget(5, 3), n_eval_star=budget(3, 2), n_epoch_eval=1,
+            epoch_eval_steps=budget(None, 100))  # the live runs (quick: each epoch's evaluation cut at 100 steps)
 print(mode_label())
 
 # %% [markdown]
