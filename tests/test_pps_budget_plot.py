@@ -68,3 +68,16 @@ def test_the_missing_message_names_the_folder_inside_the_checkout_relatively():
         pytest.skip("not a checkout")
     study = pps_budget.budget_study(repo / "results" / "no-such-ablation")
     assert "in results/no-such-ablation:" in study.summary() and str(repo) not in study.summary()
+
+
+def test_default_folder_is_the_main_results_else_the_reruns(folder, tmp_path, monkeypatch):
+    import shutil
+
+    monkeypatch.setenv("PATHRL_RESULTS", str(tmp_path))
+    main, rerun = tmp_path / pps_budget.SUBDIR, tmp_path / pps_budget.RERUN_SUBDIR
+    assert pps_budget.budget_folder() == main  # neither has runs: the main folder, named in the message
+    shutil.copytree(folder, rerun)
+    assert pps_budget.budget_folder() == rerun and [r["seed"] for r in pps_budget.budget_study().runs] == [0]
+    main.mkdir(parents=True)
+    shutil.copy(folder / "pps_budget-s00.json", main)
+    assert pps_budget.budget_folder() == main  # once the rerun has replaced results/exploration

@@ -245,7 +245,7 @@ else:
 # %%
 from pathrl.analysis import pps_budget
 
-sweep = pps_budget.budget_study(ceiling=ceiling)  # reads results/exploration/ablations/pps_budget; trains nothing
+sweep = pps_budget.budget_study(ceiling=ceiling)  # reads the committed runs (the folder is printed); trains nothing
 print(sweep.summary())
 if sweep.figure is not None:
     save_figure(sweep.figure, "05_pps_budget")
@@ -287,10 +287,14 @@ fig
 #
 # What the committed runs add (section 5's verdict and claims): coverage and *where* a policy goes are PPS's, since most PPS runs end at
 # $G_2$ and no run of SAC from $(0, 0)$ does; the *return* is not, at the paper's settings, because PPS's SAC is trained offline on
-# data its policy never collected: at the paper's budget its critic is far below the values it needs (section 6's trace), and
-# the budget ablation measures whether more gradient steps close the gap. Exploration
-# decides which goal the data show the learner; the learner still has to learn from them. The extensions test the two remedies one at
-# a time against their controls: bigger networks and batches for the offline critic, and online fine-tuning after it.
+# data its policy never collected. Section 6 asked whether that is a matter of budget, and the budget runs answer no: their critic's
+# $Q(s_0)$ levels off within the paper's budget and stays below the return its own policy earns, while the score rises from $10^5$ to
+# $3 \times 10^5$ gradient steps and falls again by $10^6$, and the return of single checkpoints swings between near 0 and about 100
+# all the way. More steps do not make that critic right: nothing in a fixed dataset tells it where it is wrong, which is what online
+# data, or an offline-RL correction that keeps the policy near the data, would do. The runs are a few seeds (the summary says how
+# many): a pattern seen in each, not yet a claim. Exploration decides which goal the data show the learner; the learner still has to
+# learn from them. The extensions test two remedies one at a time against their controls: bigger networks and batches for the
+# offline critic, and online fine-tuning after it.
 #
 # ## Exercises
 #

@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
-from pathrl.resources import missing_results, results_dir
+from pathrl.resources import missing_results, results_dir, results_root
 
 #: The ablation's folder under the results folder.
 SUBDIR = "exploration/ablations/pps_budget"
@@ -30,9 +30,23 @@ _RUN = re.compile(r"^pps_budget-s(\d+)\.json$")
 _GOAL_MARKERS = {"G1": ("o", "G1"), "G2": ("*", "G2"), "none": ("x", "neither goal")}
 
 
+#: Where the paper configuration's rerun (issue 16) keeps its ablations until it replaces
+#: ``results/exploration``; the budget runs were made there, against its controls.
+RERUN_SUBDIR = "exploration-r2/ablations/pps_budget"
+
+
 def budget_folder(folder=None) -> Path:
-    """``folder``, or the committed results' ``results/exploration/ablations/pps_budget``."""
-    return Path(folder) if folder is not None else results_dir(SUBDIR)
+    """``folder``, or the committed results' ``results/exploration/ablations/pps_budget``, or,
+    while that holds no runs, the paper configuration's rerun's (:data:`RERUN_SUBDIR`)."""
+    if folder is not None:
+        return Path(folder)
+    main = results_dir(SUBDIR)
+    rerun = results_root() / RERUN_SUBDIR
+    return rerun if not _has_runs(main) and _has_runs(rerun) else main
+
+
+def _has_runs(folder: Path) -> bool:
+    return folder.is_dir() and any(_RUN.match(p.name) for p in folder.iterdir())
 
 
 def load_budget_runs(folder=None) -> list[dict]:
@@ -73,7 +87,8 @@ class BudgetStudy:
                                     "budget)", COMMAND) + "; this cell draws them once they are committed")
         seeds = ", ".join(str(r["seed"]) for r in self.runs)
         lines = [f"{len(self.runs)} run(s) of PPS (seeds {seeds}), trained offline to {max(self.budgets):,} gradient "
-                 f"steps on trees of {self.runs[0]['steps']:,} transitions ({self.runs[0].get('backend', '?')}):"]
+                 f"steps on trees of {self.runs[0]['steps']:,} transitions ({self.runs[0].get('backend', '?')}), "
+                 f"in {_shown(self.folder)}:"]
         for b in self.budgets:
             picks = [r["scores"][str(b)] for r in self.runs if str(b) in r["scores"]]
             lines.append("  " + _row(f"{b:,} steps", picks))
