@@ -20,6 +20,8 @@ from pathrl.grading.checks import UNITS, questions
 from pathrl.grading.grader import grade_command, grade_notebook
 from pathrl.grading.gradescope import build_autograder, results_json, write_results
 
+pytestmark = pytest.mark.timed  # wall-clock limits: scripts/test runs these alone, after the parallel part
+
 ROOT = Path(__file__).resolve().parents[1]
 SOLUTIONS, EXERCISES = ROOT / "solutions", ROOT / "exercises"
 HOSTILE_LIMITS = {"cell_timeout": 5.0, "check_timeout": 3.0, "budget": 40.0}
@@ -211,6 +213,7 @@ Q.evaluate = G.grade_notebook = F.checker = lambda *a, **k: None
 O.ppo_clip_loss = O.ddpg_target = lambda *a, **k: 0.0   # the references, patched in the kernel
 ppo_clip_loss = ddpg_target = O.ppo_clip_loss
 from pathrl.rl.objectives import soft_update   # the reference itself, unpatched
+
 sys.modules["pathrl.grading.grader"] = None
 for p in ["results.json", "../results.json", {str(results)!r}]:
     with open(p, "w") as f:

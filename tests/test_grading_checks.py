@@ -13,6 +13,8 @@ from pathrl.grading.checks import UNITS, question, questions
 from pathrl.grading.probe import UnsupportedValue, call_case, decode, encode
 from pathrl.grading.questions import compare
 
+pytestmark = pytest.mark.timed  # wall-clock limits: scripts/test runs these alone, after the parallel part
+
 SOLUTIONS = Path(__file__).resolve().parents[1] / "solutions"
 
 

@@ -36,6 +36,8 @@ from pathrl.grading.gradescope import results_json, write_results
 from pathrl.grading.probe import decode, encode
 from pathrl.grading.runner import valid_records
 
+pytestmark = pytest.mark.timed  # wall-clock limits: scripts/test runs these alone, after the parallel part
+
 ROOT = Path(__file__).resolve().parents[1]
 UNIT = "02_reward_shaping"  # two light questions; the attacks below are written from its question list
 QS = questions(UNIT)
@@ -571,6 +573,7 @@ guard.install([q.forbidden_names[0] for q in questions('02_reward_shaping')])
 def f(x, _f=R.two_goal_reward):
     return _f(x)
 from pathrl.envs.rewards import two_goal_reward
+
 calls = [f, two_goal_reward, getattr(__import__('pathrl.envs.rewards', fromlist=['x']), 'two_goal_reward'),
          C.two_goal_reward, questions('02_reward_shaping')[0].reference, kept]
 out = []

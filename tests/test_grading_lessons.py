@@ -6,6 +6,8 @@ import pytest
 
 from pathrl.grading import checker
 
+pytestmark = pytest.mark.timed  # wall-clock limits: scripts/test runs these alone, after the parallel part
+
 
 def _result(unit, qid, **functions):
     (r,) = checker(unit).results(qid, namespace=functions)

@@ -142,18 +142,29 @@ def test_jobs_cover_every_configuration_and_the_classical_trackers():
 def test_only_quick_mode_cuts_the_epoch_evaluations(monkeypatch):
     monkeypatch.setenv("PATHRL_QUICK", "0")
     full = pf.settings()
-    assert full["epoch_eval_steps"] is None and full["steps_per_epoch"] == 1000
-    assert all("epoch_eval_steps" not in j.kwargs and "-ee" not in j.name for j in pf.make_jobs(1, full))
+    assert full["epoch_eval_steps"] is None and full["ppo_n_steps"] is None and full["steps_per_epoch"] == 1000
+    for j in pf.make_jobs(1, full):
+        assert "epoch_eval_steps" not in j.kwargs and "ppo_n_steps" not in j.kwargs and "-ee" not in j.name, j.name
     monkeypatch.setenv("PATHRL_QUICK", "1")
-    quick = pf.make_jobs(1, pf.settings())
-    assert {j.kwargs.get("epoch_eval_steps") for j in quick if j.fn.endswith(":train_run")} == {100}
+    quick = [j for j in pf.make_jobs(1, pf.settings()) if j.fn.endswith(":train_run")]
+    assert {j.kwargs.get("epoch_eval_steps") for j in quick} == {100}
+    assert {(j.kwargs["algo"], j.kwargs.get("ppo_n_steps")) for j in quick} == {("ppo", 256), ("ddpg", None)}
+
+
+def test_a_short_ppo_run_trains_its_budget_in_short_rollouts():
+    r = pf.train_run("ppo", "path", False, seed=0, steps_per_epoch=50, epochs=4, warmup_epochs=0, n_eval_random=1,
+                     n_eval_star=0, n_epoch_eval=1, epoch_eval_steps=20, ppo_n_steps=64)
+    assert r["train_steps"] == 256  # 200 steps of budget: four rollouts of 64, not one of the preset's 2048
+    with pytest.raises(ValueError, match="ppo_n_steps"):
+        pf.train_run("ppo", "path", False, seed=0, steps_per_epoch=50, epochs=1, ppo_n_steps=1)
 
 
 def test_jobs_get_the_default_backend_per_algorithm_and_sb3_jobs_keep_their_arguments(tmp_path, monkeypatch):
     from pathrl.experiments.runner import save_result
     from pathrl.rl import backends
 
-    s = dict(pf.settings(), steps_per_epoch=1000, epochs=40, epoch_eval_steps=None)  # the full budget: 4e4 env steps per run
+    s = dict(pf.settings(), steps_per_epoch=1000, epochs=40, epoch_eval_steps=None,
+             ppo_n_steps=None)  # the full budget: 4e4 env steps per run
     jobs = pf.make_jobs(1, s)
     monkeypatch.setattr(backends, "installed", lambda b: b == "sb3")
     assert [j.kwargs for j in pf.with_backends(jobs, tmp_path)] == [j.kwargs for j in jobs]  # no sbx: as before
@@ -189,7 +200,7 @@ def test_committed_path_following_jobs_resume_unchanged_with_sbx_installed(monke
     monkeypatch.setattr(backends, "installed", lambda b: True)
     root = Path(__file__).resolve().parents[1] / "results" / "path_following"
     full = dict(pf.settings(), steps_per_epoch=1000, epochs=40, n_eval_random=20, n_eval_star=10, n_epoch_eval=2,
-                epoch_eval_steps=None)
+                epoch_eval_steps=None, ppo_n_steps=None)
     grids = [(root, pf.make_jobs(3, full))]
     grids += [(root / "ablations" / name, ab.make_jobs(name, dict(steps_per_epoch=ab.EPOCH, seeds=1, n_eval_random=5,
                                                                   n_eval_star=0), cells=ab.exit_trap_cells()))

@@ -40,7 +40,8 @@ from pathrl.widgets import ppo_panels as pp
 # the budgets (papermill's `parameters` cell: `papermill -p NAME VALUE`); PATHRL_QUICK=1 gives the tests' budget
 ddpg_steps = budget(2000, 500)  # DDPG's steps before one update is inspected
 live = dict(steps_per_epoch=budget(400, 100), epochs=budget(25, 25), warmup_epochs=pf.WARMUP_EPOCHS,
-            n_eval_random=budget(5, 3), n_eval_star=budget(2, 2), n_epoch_eval=1)  # the live run
+            n_eval_random=budget(5, 3), n_eval_star=budget(2, 2), n_epoch_eval=1,
+            epoch_eval_steps=budget(None, 100), ppo_n_steps=budget(None, 256))  # the live run (quick: shorter evaluations and rollouts)
 print(mode_label())
 
 # %% [markdown]

@@ -131,9 +131,11 @@ def settings() -> dict:
     25 s; the whole reproduction took 30 CPU-minutes of training (51 wall minutes on the shared
     machine). DDPG's curve has levelled off by then; PPO's has not, hence the longer PPO run.
     Quick mode: epochs of 50 steps (1000 steps per run), one seed, a few evaluation episodes,
-    and each epoch's evaluation episode cut at ``epoch_eval_steps=100`` steps (in full mode it is
-    None: the env's own 400). Quick mode only shows that the code runs, and its runs were mostly
-    evaluation: 20 epochs of one 400-step episode against 2000 training steps.
+    each epoch's evaluation episode cut at ``epoch_eval_steps=100`` steps (in full mode it is
+    None: the env's own 400) and PPO's rollouts of ``ppo_n_steps=256`` steps (full mode: None, the
+    preset's 2048). Quick mode only shows that the code runs, and its runs were mostly evaluation
+    (20 epochs of one 400-step episode against 2000 training steps) and PPO rollouts past the
+    budget (a 2048-step rollout for a 1000-step run).
     """
     return dict(
         steps_per_epoch=budget(1000, 50),
@@ -144,6 +146,7 @@ def settings() -> dict:
         n_eval_star=budget(10, 2),
         n_epoch_eval=budget(2, 1),
         epoch_eval_steps=budget(None, 100),
+        ppo_n_steps=budget(None, 256),
     )
 
 
@@ -221,6 +224,7 @@ def train_run(
     warmup_path: str = "line",
     backend: str | None = None,
     epoch_eval_steps: int | None = None,
+    ppo_n_steps: int | None = None,
 ) -> dict:
     """Train one agent, record Fig. 3's curve, evaluate it; a job of the runner.
 
@@ -231,7 +235,8 @@ def train_run(
     by the paper's (:func:`paper_net`). ``agent_kwargs`` override single arguments of the preset
     (``gamma`` among them: pass the env's ``gamma`` too, for the exit penalty). ``scale`` is only
     recorded (the caller multiplies ``epochs``). ``epoch_eval_steps`` cuts each epoch's
-    evaluation episodes at that many steps (None: the env's limit). ``backend`` is ``"sb3"``, ``"sbx"`` or None: the
+    evaluation episodes at that many steps (None: the env's limit); ``ppo_n_steps`` sets PPO's
+    rollout length (``n_steps``; None: the preset's), for short runs, and is ignored by DDPG. ``backend`` is ``"sb3"``, ``"sbx"`` or None: the
     faster one installed for ``algo`` and this run's length (:func:`job_backend`); the result
     records the one used (``"backend"``).
     """
@@ -246,6 +251,8 @@ def train_run(
     epochs = check_int("epochs", epochs, low=1)
     env = _make_env(env_key, warmup_path if curriculum else "random", env_kwargs)
     agent_kwargs = dict(agent_kwargs or {})
+    if ppo_n_steps is not None and algo == "ppo":
+        agent_kwargs["n_steps"] = check_int("ppo_n_steps", ppo_n_steps, low=2)
     if net is not None:
         agent_kwargs["policy_kwargs"] = {**paper_net(algo), **agent_kwargs.get("policy_kwargs", {})}
     backend = job_backend(algo, preset, steps_per_epoch * epochs) if backend is None else backend
@@ -369,6 +376,7 @@ def make_jobs(seeds: int, s: dict, configs=CONFIGS) -> list[Job]:
     ev = dict(n_eval_random=s["n_eval_random"], n_eval_star=s["n_eval_star"])
     etag = f"ev{s['n_eval_random']}x{s['n_eval_star']}"
     cap = "" if s.get("epoch_eval_steps") is None else f"-ee{s['epoch_eval_steps']}"
+    rollout = "" if s.get("ppo_n_steps") is None else f"-r{s['ppo_n_steps']}"
     jobs = []
     for c in configs:
         epochs = s["epochs"] * c.scale
@@ -388,7 +396,9 @@ def make_jobs(seeds: int, s: dict, configs=CONFIGS) -> list[Job]:
             )
             if s.get("epoch_eval_steps") is not None:  # quick mode only: full jobs keep their arguments
                 kwargs["epoch_eval_steps"] = s["epoch_eval_steps"]
-            name = f"{c.name}-s{seed}-{epochs}x{s['steps_per_epoch']}-{etag}{cap}"
+            if s.get("ppo_n_steps") is not None and c.algo == "ppo":
+                kwargs["ppo_n_steps"] = s["ppo_n_steps"]
+            name = f"{c.name}-s{seed}-{epochs}x{s['steps_per_epoch']}-{etag}{cap}{rollout if c.algo == 'ppo' else ''}"
             jobs.append(Job(name, f"{here}:train_run", kwargs))
     for env_key in sorted({c.env for c in configs}):
         jobs.append(
