@@ -54,6 +54,11 @@ def _reproduce(args) -> int:
     if args.ablation is not None:
         if args.experiment != "exploration" and args.steps is not None:
             return _fail("reproduce", "--steps is not an option of --ablation (its budget is the paper's)")
+    if args.controls is not None:
+        if args.experiment != "exploration" or args.ablation is None:
+            return _fail("reproduce", "--controls is an option of exploration --ablation")
+        if not Path(args.controls).is_dir():
+            return _fail("reproduce", f"--controls {args.controls}: no such folder (the reproduction's results)")
     quick = args.quick or None
     if args.out is None and args.results is not None and args.ablation is None:
         args.out = results_dir(args.experiment, quick=bool(args.quick), root=args.results)
@@ -62,7 +67,7 @@ def _reproduce(args) -> int:
         from pathrl.experiments.exploration_ablations import reproduce_ablation
 
         reproduce_ablation(args.ablation, seeds=args.seeds, steps=args.steps, jobs=args.jobs, quick=args.quick,
-                           out=args.out, report_only=args.report_only)
+                           out=args.out, report_only=args.report_only, controls=args.controls)
     elif args.experiment == "exploration":
         from pathrl.experiments.exploration import EXTENSIONS, METHODS, reproduce
 
@@ -156,10 +161,14 @@ def build_parser() -> argparse.ArgumentParser:
                         "controls (online SAC for twice the steps; online SAC with SB3 nets)")
     r.add_argument("--ablation", default=None,
                    choices=["exit_trap", "figure3", "rotation", "curriculum",
-                            "pps_budget", "ddpg_obs_clip", "timeout_terminal", "net_size", "batch_size", "pps_horizon30"],
+                            "pps_budget", "ddpg_obs_clip", "timeout_terminal", "net_size", "batch_size", "pps_horizon30",
+                            "sac_init"],
                    help="run one named ablation into <results>/<experiment>/ablations/NAME (path-following: exit_trap, "
                         "figure3, rotation, curriculum; exploration: pps_budget, ddpg_obs_clip, timeout_terminal, "
-                        "net_size, batch_size, pps_horizon30, 5 seeds by default)")
+                        "net_size, batch_size, pps_horizon30, sac_init, 5 seeds by default)")
+    r.add_argument("--controls", default=None, metavar="DIR",
+                   help="exploration --ablation: the folder of the reproduction's runs to use as controls "
+                        "(default: <results>/exploration); a control not there runs into --out")
     r.add_argument("--report-only", action="store_true",
                    help="exploration or --ablation: run nothing, write the tables and plots of the runs finished so far")
     r.add_argument("--backend", choices=["sb3", "sbx"], default=None,

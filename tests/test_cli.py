@@ -134,3 +134,18 @@ def test_reproduce_ends_with_its_tables_and_figures(capsys, tmp_path, monkeypatc
     assert [line.strip() for line in listed[1:]] == [
         str(folder / "plots/figure3.png"), str(folder / "table2.csv"), str(folder / "table2.md")
     ]
+
+
+def test_every_exploration_ablation_is_a_cli_choice_and_controls_are_checked(capsys, tmp_path):
+    from pathrl.experiments.exploration_ablations import ABLATIONS, _command
+
+    code, out, _ = run(capsys, "reproduce", "--help")
+    assert code == 0
+    for name in ABLATIONS:
+        assert name in out, name
+    code, _, err = run(capsys, "reproduce", "path-following", "--ablation", "exit_trap", "--controls", str(tmp_path))
+    assert code == 2 and "--controls is an option of exploration --ablation" in one_line_error(err, "reproduce")
+    code, _, err = run(capsys, "reproduce", "exploration", "--ablation", "sac_init", "--controls", str(tmp_path / "no"))
+    assert code == 2 and "no such folder" in one_line_error(err, "reproduce")
+    assert _command("sac_init", 5, 100_000, 2, False, tmp_path, "results/exploration-r2").endswith(
+        "--controls results/exploration-r2")

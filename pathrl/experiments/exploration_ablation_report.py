@@ -142,12 +142,14 @@ def _plot_returns(rows, path, title):
     plt.close(fig)
 
 
-def write_ablation(ablation, pairs, out, steps: int, n_seeds: int, command: str) -> dict:
+def write_ablation(ablation, pairs, out, steps: int, n_seeds: int, command: str,
+                   controls: str = "results/exploration") -> dict:
     """Write ``README.md``, ``table.csv``, the figure(s) and ``summary.json`` of ``ablation`` into
-    ``out`` from ``pairs``: ``(variant, seed, result or None, control result or None)``."""
+    ``out`` from ``pairs``: ``(variant, seed, result or None, control result or None)``; ``controls``
+    names the folder the controls were looked for in (the README says it)."""
     out = Path(out)
     if ablation.name == "pps_budget":
-        return _write_budget(ablation, pairs, out, steps, n_seeds, command)
+        return _write_budget(ablation, pairs, out, steps, n_seeds, command, controls)
     rows = []
     for v in ablation.variants:
         rows.append(_variant_row(v, [p for p in pairs if p[0] is v]))
@@ -179,14 +181,14 @@ def write_ablation(ablation, pairs, out, steps: int, n_seeds: int, command: str)
                      f"{r['control']} ({_fmt_interval(r['difference'], r['low'], r['high'])}): "
                      + ("settled, the interval excludes 0." if r["settled"] else "not settled, the interval includes 0."))
     found += _es_claims({tuple(v.control): r for v, r in zip(ablation.variants, rows)})
-    text = _readme(ablation, command, steps, n_seeds, "\n".join(lines), "\n".join(found), ["returns.png"])
+    text = _readme(ablation, command, steps, n_seeds, "\n".join(lines), "\n".join(found), ["returns.png"], controls)
     (out / "README.md").write_text(text)
     summary = {"ablation": ablation.name, "steps": steps, "seeds": n_seeds, "rows": rows, "command": command}
     (out / "summary.json").write_text(json.dumps(summary, indent=1))
     return summary
 
 
-def _readme(ablation, command, steps, n_seeds, table, found, figures) -> str:
+def _readme(ablation, command, steps, n_seeds, table, found, figures, controls="results/exploration") -> str:
     source = f"\nSource read: {ablation.source}.\n" if ablation.source else ""
     return f"""# Ablation `{ablation.name}`
 
@@ -197,7 +199,7 @@ Made by (rerun to resume; finished runs are skipped):
 ```
 
 {n_seeds} seeds, {steps} env steps per run. Controls: the reproduction's runs of the same seeds
-(`results/exploration/<method>-s<seed>.json`), used when their job arguments are exactly the
+(`{controls}/<method>-s<seed>.json`), used when their job arguments are exactly the
 control's, else run into this folder.
 
 **What it changes.** {ablation.changes}
@@ -216,7 +218,7 @@ Figures: {", ".join(f"`{f}`" for f in figures)}. CSV: `table.csv`. Per-run resul
 
 
 # ------------------------------------------------------------------------------- pps_budget
-def _write_budget(ablation, pairs, out, steps, n_seeds, command) -> dict:
+def _write_budget(ablation, pairs, out, steps, n_seeds, command, controls="results/exploration") -> dict:
     runs = [r for _, _, r, _ in pairs if r is not None]
     controls_pps = [c for _, _, _, c in pairs if c is not None]
     sac = _committed("sac", [s for _, s, _, _ in pairs], out, steps)
@@ -258,14 +260,17 @@ def _write_budget(ablation, pairs, out, steps, n_seeds, command) -> dict:
                      f"| {r['verdict']} |")
     found = []
     if controls_pps:
-        found.append(f"- The committed PPS runs of these seeds (SB3, 99,900 steps) score a median of "
+        backends = "/".join(sorted({c.get("backend", "sb3") for c in controls_pps}))
+        steps_ = "/".join(f"{g:,}" for g in sorted({int(c.get("gradient_steps", 99_900)) for c in controls_pps}))
+        found.append(f"- The committed PPS runs of these seeds ({backends}, {steps_} gradient steps) score a median of "
                      f"{np.median([c['score'] for c in controls_pps]):.1f}; this run's budget of 1e5 is its own row "
                      "(the backend and the trace may differ from the committed runs in the last digits).")
     for r in rows:
         reach = " It reaches the target median of 105." if r["median"] >= TARGET_MEDIAN else ""
         found.append(f"- Budget {r['budget']}: median {r['median']:.1f}, {r['g2']}/{r['runs']} runs at G2; "
                      f"against SAC: {r['verdict']}.{reach}")
-    text = _readme(ablation, command, steps, n_seeds, "\n".join(lines), "\n".join(found), ["returns.png", "trace.png"])
+    text = _readme(ablation, command, steps, n_seeds, "\n".join(lines), "\n".join(found), ["returns.png", "trace.png"],
+                   controls)
     (out / "README.md").write_text(text)
     summary = {"ablation": ablation.name, "steps": steps, "seeds": n_seeds, "rows": rows, "command": command}
     (out / "summary.json").write_text(json.dumps(summary, indent=1))
