@@ -39,9 +39,10 @@ def checkout() -> Path | None:
     return root if 'name = "pathrl"' in text else None
 
 
-def _relative(path: Path) -> Path:
+def relative_to_cwd(path) -> Path:
     """``path`` relative to the current folder when it is inside it (shorter in messages and in
     the command lines the reproductions record), else as it is."""
+    path = Path(path)
     try:
         return path.relative_to(Path.cwd())
     except ValueError:
@@ -56,7 +57,7 @@ def results_root(root=None) -> Path:
     if os.environ.get(ENV_VAR):
         return Path(os.environ[ENV_VAR])
     repo = checkout()
-    return _relative(repo / "results") if repo is not None else Path("results")
+    return relative_to_cwd(repo / "results") if repo is not None else Path("results")
 
 
 def results_dir(experiment: str, quick: bool = False, root=None) -> Path:

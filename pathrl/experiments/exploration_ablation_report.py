@@ -142,8 +142,7 @@ def _plot_returns(rows, path, title):
     plt.close(fig)
 
 
-def write_ablation(ablation, pairs, out, steps: int, n_seeds: int, command: str,
-                   controls: str = "results/exploration") -> dict:
+def write_ablation(ablation, pairs, out, steps: int, n_seeds: int, command: str, controls: str) -> dict:
     """Write ``README.md``, ``table.csv``, the figure(s) and ``summary.json`` of ``ablation`` into
     ``out`` from ``pairs``: ``(variant, seed, result or None, control result or None)``; ``controls``
     names the folder the controls were looked for in (the README says it)."""
@@ -188,7 +187,7 @@ def write_ablation(ablation, pairs, out, steps: int, n_seeds: int, command: str,
     return summary
 
 
-def _readme(ablation, command, steps, n_seeds, table, found, figures, controls="results/exploration") -> str:
+def _readme(ablation, command, steps, n_seeds, table, found, figures, controls: str) -> str:
     source = f"\nSource read: {ablation.source}.\n" if ablation.source else ""
     return f"""# Ablation `{ablation.name}`
 
@@ -218,7 +217,7 @@ Figures: {", ".join(f"`{f}`" for f in figures)}. CSV: `table.csv`. Per-run resul
 
 
 # ------------------------------------------------------------------------------- pps_budget
-def _write_budget(ablation, pairs, out, steps, n_seeds, command, controls="results/exploration") -> dict:
+def _write_budget(ablation, pairs, out, steps, n_seeds, command, controls: str) -> dict:
     runs = [r for _, _, r, _ in pairs if r is not None]
     controls_pps = [c for _, _, _, c in pairs if c is not None]
     sac = _committed("sac", [s for _, s, _, _ in pairs], out, steps)

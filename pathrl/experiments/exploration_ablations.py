@@ -36,6 +36,7 @@ from pathrl.experiments.exploration import (
     method_label,
 )
 from pathrl.experiments.runner import Job, load_result, run_jobs
+from pathrl.resources import relative_to_cwd
 
 #: The discount of the SB2 SAC settings, for the Monte-Carlo return the critic is compared with.
 GAMMA = 0.99
@@ -332,24 +333,15 @@ def reproduce_ablation(name: str, seeds=None, steps=None, jobs=None, quick=False
         pairs.append((v, job.kwargs["seed"], results.get(job.name), _find_control(control, control_dirs)))
     from pathrl.experiments.exploration_ablation_report import write_ablation
 
-    shown = None if quick else _shown(control_dirs[-1])
+    shown = None if quick else str(relative_to_cwd(control_dirs[-1]))
     return write_ablation(ABLATIONS[name], pairs, out, steps=steps, n_seeds=n_seeds, command=_command(
         name, n_seeds, steps, n_jobs, quick, out, None if controls is None else shown),
-        controls=shown or str(out))
-
-
-def _shown(folder) -> str:
-    """``folder`` relative to the current folder when inside it (a README names ``results/...``)."""
-    folder = Path(folder)
-    try:
-        return str(folder.resolve().relative_to(Path.cwd().resolve()))
-    except ValueError:
-        return str(folder)
+        controls=shown or str(relative_to_cwd(out)))
 
 
 def _command(name, n_seeds, steps, n_jobs, quick, out, controls=None) -> str:
     import shlex
 
     parts = ["pathrl", "reproduce", "exploration", "--ablation", name, "--seeds", str(n_seeds), "--steps", str(steps),
-             "--jobs", str(n_jobs)] + (["--quick"] if quick else []) + ["--out", _shown(out)]
+             "--jobs", str(n_jobs)] + (["--quick"] if quick else []) + ["--out", str(relative_to_cwd(out))]
     return shlex.join(parts + (["--controls", controls] if controls is not None else []))

@@ -366,6 +366,11 @@ def classical_run(
     return result
 
 
+#: The settings only quick mode gives (None in full mode), each with its tag in a job's name and
+#: the algorithms it applies to (:func:`settings`).
+QUICK_ONLY = {"epoch_eval_steps": ("ee", ("ppo", "ddpg")), "ppo_n_steps": ("r", ("ppo",))}
+
+
 def make_jobs(seeds: int, s: dict, configs=CONFIGS) -> list[Job]:
     """The runner's jobs: every configuration x seed, and one classical job per env.
 
@@ -375,8 +380,6 @@ def make_jobs(seeds: int, s: dict, configs=CONFIGS) -> list[Job]:
     here = "pathrl.experiments.path_following"
     ev = dict(n_eval_random=s["n_eval_random"], n_eval_star=s["n_eval_star"])
     etag = f"ev{s['n_eval_random']}x{s['n_eval_star']}"
-    cap = "" if s.get("epoch_eval_steps") is None else f"-ee{s['epoch_eval_steps']}"
-    rollout = "" if s.get("ppo_n_steps") is None else f"-r{s['ppo_n_steps']}"
     jobs = []
     for c in configs:
         epochs = s["epochs"] * c.scale
@@ -394,11 +397,11 @@ def make_jobs(seeds: int, s: dict, configs=CONFIGS) -> list[Job]:
                 scale=c.scale,
                 **ev,
             )
-            if s.get("epoch_eval_steps") is not None:  # quick mode only: full jobs keep their arguments
-                kwargs["epoch_eval_steps"] = s["epoch_eval_steps"]
-            if s.get("ppo_n_steps") is not None and c.algo == "ppo":
-                kwargs["ppo_n_steps"] = s["ppo_n_steps"]
-            name = f"{c.name}-s{seed}-{epochs}x{s['steps_per_epoch']}-{etag}{cap}{rollout if c.algo == 'ppo' else ''}"
+            name = f"{c.name}-s{seed}-{epochs}x{s['steps_per_epoch']}-{etag}"
+            for key, (tag, algos) in QUICK_ONLY.items():  # full-mode jobs keep their arguments and names
+                if s.get(key) is not None and c.algo in algos:
+                    kwargs[key] = s[key]
+                    name += f"-{tag}{s[key]}"
             jobs.append(Job(name, f"{here}:train_run", kwargs))
     for env_key in sorted({c.env for c in configs}):
         jobs.append(
