@@ -1,6 +1,7 @@
-"""SB3 (torch) against sbx (JAX), interleaved in one run: time per env step of SAC, DDPG and PPO
-at the PPS paper's settings (the "sb2" preset, :mod:`pathrl.rl.agents`), and PPS's offline
-gradient steps per second on a full replay buffer (:func:`pathrl.rl.pps.train_offline`).
+"""SB3 (torch) against sbx (JAX) and the fused loop (:mod:`pathrl.rl.fused`), interleaved in one
+run: time per env step of SAC, DDPG and PPO at the PPS paper's settings (the "sb2" preset,
+:mod:`pathrl.rl.agents`), and PPS's offline gradient steps per second on a full replay buffer
+(:func:`pathrl.rl.pps.train_offline`; SB3 and sbx: PPS has no fused form).
 
 Run: OMP_NUM_THREADS=1 .venv/bin/python benchmarks/backends.py [--rounds 3] [--steps 3000] [--grad 6000]
 
@@ -8,7 +9,8 @@ Each round times every (algorithm, backend) once, the two backends back to back 
 order, so both see the same machine load; the table gives each round's figures and the ratios
 of their medians. Both run on one thread (torch: ``set_num_threads(1)``; JAX: XLA's one-thread
 flags, :func:`pathrl.rl.backends.jax_single_thread`). JAX's compilation is left out: each model
-first runs a warm-up (``learning_starts`` + 300 env steps, or one offline call) that compiles it.
+first runs a warm-up (``learning_starts`` + 300 env steps, or one offline call) that compiles it;
+a fused run's first chunk of 1000 steps compiles it and is not timed.
 
 Targets (issue 15): SAC at least 3x faster per env step on sbx, PPS's offline steps at least 4x.
 """
@@ -37,6 +39,18 @@ def env_step_ms(algo: str, backend: str, steps: int, seed: int) -> float:
     t0 = time.perf_counter()
     model.learn(steps, reset_num_timesteps=False)
     return 1e3 * (time.perf_counter() - t0) / steps
+
+
+def fused_env_step_ms(algo: str, steps: int, seed: int) -> float:
+    """ms per env step of ``algo`` (sb2 preset) on the fused loop, past its first 1000-step chunk
+    (compilation included there), with Figure 3's evaluations every 10 episodes."""
+    from pathrl.rl import fused
+    from pathrl.rl.fused.loop import train
+
+    total = steps + 1000
+    t0 = time.perf_counter()
+    out = train(fused.make(algo), seed, total, eval_episodes=range(10, total // 100 + 1, 10))
+    return 1e3 * (time.perf_counter() - t0 - out["compile_seconds"]) / steps
 
 
 def offline_steps_per_second(backend: str, dataset, grad: int, seed: int) -> float:
@@ -79,30 +93,38 @@ def main(argv=None) -> None:
     rows: dict[tuple[str, str], list[float]] = {}
     t_start = time.perf_counter()
     for r in range(args.rounds):
-        order = ("sb3", "sbx") if r % 2 == 0 else ("sbx", "sb3")
+        order = [("sb3", "sbx", "fused"), ("sbx", "fused", "sb3"), ("fused", "sb3", "sbx")][r % 3]
         for algo in ("sac", "ddpg", "ppo", "pps"):
             for backend in order:
                 if algo == "pps":
+                    if backend == "fused":
+                        continue
                     # sbx gets 5x SB3's steps so that its timed part is as long as SB3's
                     value = offline_steps_per_second(backend, dataset, args.grad * (5 if backend == "sbx" else 1), r)
+                elif backend == "fused":
+                    value = fused_env_step_ms(algo, 10 * args.steps, r)  # 10x the steps: a timed part as long
                 else:
                     value = env_step_ms(algo, backend, args.steps, r)
                 rows.setdefault((algo, backend), []).append(value)
                 unit = "gradient steps/s" if algo == "pps" else "ms per env step"
                 print(f"  round {r + 1}: {algo:4s} {backend}: {value:8.2f} {unit}", flush=True)
     print(f"\n(measured in {time.perf_counter() - t_start:.0f} s)\n")
-    print("| what | SB3 (torch), per round | sbx (JAX), per round | sbx speed-up (ratio of medians) | target |")
-    print("|---|---|---|---|---|")
+    print("| what | SB3 (torch), per round | sbx (JAX), per round | fused, per round | sbx speed-up | fused speed-up "
+          "| target (fastest) |")
+    print("|---|---|---|---|---|---|---|")
     for algo in ("sac", "ddpg", "ppo", "pps"):
-        a, b = rows[(algo, "sb3")], rows[(algo, "sbx")]
+        a, b, f = rows[(algo, "sb3")], rows[(algo, "sbx")], rows.get((algo, "fused"))
         if algo == "pps":
-            what, ratio = "PPS offline gradient steps per second", np.median(b) / np.median(a)
+            what, ratio, ratio_f = "PPS offline gradient steps per second", np.median(b) / np.median(a), None
         else:
-            what, ratio = f"{algo.upper()} ms per env step", np.median(a) / np.median(b)
+            what = f"{algo.upper()} ms per env step"
+            ratio, ratio_f = np.median(a) / np.median(b), np.median(a) / np.median(f)
+        best = max(ratio, ratio_f or 0.0)
         target = TARGETS.get(algo)
-        verdict = "-" if target is None else f">= {target:g}x: {'met' if ratio >= target else '**missed**'}"
+        verdict = "-" if target is None else f">= {target:g}x: {'met' if best >= target else '**missed**'}"
+        fused_cells = ("-", "-") if f is None else (", ".join(f"{v:.3f}" for v in f), f"{ratio_f:.1f}x")
         print(f"| {what} | {', '.join(f'{v:.2f}' for v in a)} | {', '.join(f'{v:.2f}' for v in b)} "
-              f"| {ratio:.2f}x | {verdict} |")
+              f"| {fused_cells[0]} | {ratio:.2f}x | {fused_cells[1]} | {verdict} |")
 
 
 if __name__ == "__main__":

@@ -1,4 +1,5 @@
-"""Two backends for formulas written once: NumPy for batches, ``math`` for one state.
+"""Backends for formulas written once: NumPy for batches, ``math`` for one state, JAX inside
+the fused training loops (:func:`jax_namespace`, :mod:`pathrl.rl.fused`).
 
 The envs step one state at a time, where NumPy's per-call overhead (about a microsecond a call)
 would dominate; the planner, the plots and the exercises evaluate whole arrays. A formula written
@@ -9,9 +10,21 @@ atan2``) runs on either, so both uses share one definition.
 from __future__ import annotations
 
 import math
-from types import SimpleNamespace
+from types import ModuleType
 
 import numpy as np
+
+
+def namespace(name: str, **functions) -> ModuleType:
+    """The functions as attributes of a module object named ``name``.
+
+    A module rather than a ``SimpleNamespace``: CPython specialises ``m.cos(x)`` for a module
+    (its attribute cache), whereas on a plain object it looks the name up in full at every call,
+    which the per-step formulas do a few times each.
+    """
+    m = ModuleType(f"{__name__}.{name}")
+    vars(m).update(functions)
+    return m
 
 
 def _minimum(a, b):
@@ -30,7 +43,8 @@ def _where(cond, a, b):
     return a if cond else b
 
 
-SCALAR = SimpleNamespace(
+SCALAR = namespace(
+    "scalar",
     abs=abs,
     minimum=_minimum,
     maximum=_maximum,
@@ -43,15 +57,29 @@ SCALAR = SimpleNamespace(
     atan2=math.atan2,
 )
 
-ARRAY = SimpleNamespace(
-    abs=np.abs,
-    minimum=np.minimum,
-    maximum=np.maximum,
-    clip=np.clip,
-    where=np.where,
-    cos=np.cos,
-    sin=np.sin,
-    tanh=np.tanh,
-    hypot=np.hypot,
-    atan2=np.arctan2,
-)
+def _array_namespace(name: str, xp) -> ModuleType:
+    """The namespace over an array module with NumPy's names (NumPy itself, ``jax.numpy``)."""
+    return namespace(
+        name,
+        abs=xp.abs,
+        minimum=xp.minimum,
+        maximum=xp.maximum,
+        clip=xp.clip,
+        where=xp.where,
+        cos=xp.cos,
+        sin=xp.sin,
+        tanh=xp.tanh,
+        hypot=xp.hypot,
+        atan2=xp.arctan2,
+    )
+
+
+ARRAY = _array_namespace("array", np)
+
+
+def jax_namespace() -> ModuleType:
+    """The same namespace over ``jax.numpy``, for formulas traced inside a compiled loop
+    (:mod:`pathrl.rl.fused.env`). JAX is imported here, not at module import: it is an extra."""
+    import jax.numpy as jnp
+
+    return _array_namespace("jax", jnp)

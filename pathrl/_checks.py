@@ -57,13 +57,18 @@ def check_interval(name: str, bounds, *, low=-math.inf, high=math.inf) -> tuple[
     return lo, hi
 
 
+_NDARRAY = np.ndarray
+#: The dtypes of :func:`check_action`'s fast path, float32 (that of the envs' Box spaces) first.
+_FAST_DTYPES = (np.dtype(np.float32), np.dtype(np.float64))
+
+
 def check_action(action, shape: tuple[int, ...]) -> list[float]:
     """An action of ``shape`` as a flat list of finite floats.
 
     NaN or infinite actions raise ValueError rather than propagating NaNs into the state. A list
     is returned because the envs step one state with ``math``, which is faster on floats.
     """
-    if type(action) is np.ndarray and action.shape == shape and action.dtype.kind == "f":
+    if type(action) is _NDARRAY and action.dtype in _FAST_DTYPES and action.shape == shape:
         values = action.tolist()  # the common case, without a float64 copy
         total = sum(values)
         if total - total == 0.0:  # all finite (a NaN or inf makes this NaN): the per-step fast path

@@ -171,9 +171,10 @@ def build_parser() -> argparse.ArgumentParser:
                         "(default: <results>/exploration); a control not there runs into --out")
     r.add_argument("--report-only", action="store_true",
                    help="exploration or --ablation: run nothing, write the tables and plots of the runs finished so far")
-    r.add_argument("--backend", choices=["sb3", "sbx"], default=None,
-                   help="exploration: run every agent on SB3 (torch) or sbx (JAX; pip install -e '.[fast]'); "
-                        "default: the faster one installed per algorithm, finished runs keep theirs")
+    r.add_argument("--backend", choices=["sb3", "sbx", "fused"], default=None,
+                   help="exploration: run every agent on SB3 (torch) or sbx (JAX; pip install -e '.[fast]'), "
+                        "or the online runs on the fused JAX loop (pathrl.rl.fused; PPS then on the faster "
+                        "of the two); default: the faster one installed per algorithm, finished runs keep theirs")
     r.add_argument("--round1-settings", action="store_true",
                    help="exploration: the first reproduction's configuration, without the SB2 settings that the "
                         "presets cannot carry (time-limit ends as terminal; DDPG's observation clip)")

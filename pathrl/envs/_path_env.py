@@ -20,13 +20,16 @@ from pathrl.envs._limits import check_limit
 from pathrl.envs.paths import Path, PathTracker, make_sampler
 from pathrl.envs.rewards import ALPHA, path_following_reward_scalar
 
+_FLOAT32 = np.dtype(np.float32)  # the observations' dtype
+PI, TWO_PI = math.pi, 2.0 * math.pi
+
 
 def _unicycle(x, y, th, u, omega, dt, m, cs=None):
     """Eqs. 1-3, one Euler step; ``cs`` is ``(cos th, sin th)`` if the caller has them already."""
     c, s = (m.cos(th), m.sin(th)) if cs is None else cs
     x = x + u * c * dt
     y = y + u * s * dt
-    th = (th + omega * dt + math.pi) % (2.0 * math.pi) - math.pi
+    th = (th + omega * dt + PI) % TWO_PI - PI
     return x, y, th
 
 
@@ -102,6 +105,10 @@ class PathFollowingEnv(gym.Env):
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
+    # The state each step reads and writes lives in slots: with the configuration and gymnasium's
+    # own attributes, the instance dict outgrows CPython's compact (shared-key) layout, which
+    # makes every attribute access on it slower.
+    __slots__ = ("_pose", "_cs", "_tracked", "_t")
     n_extra_obs = 0  # observations a subclass appends after the targets
 
     def __init__(
@@ -210,10 +217,11 @@ class PathFollowingEnv(gym.Env):
             rel = self._relative(self.tracker.target_points(self.n_targets))
         b = self._obs_bound
         flat = rel + self.extra_obs()
-        obs = np.array(flat, dtype=np.float32)
+        obs = np.array(flat, _FLOAT32)
+        nb = -b
         for v in flat:
-            if v < -b or v > b:  # rare: clip only then (b is exact in float32)
-                np.clip(obs, -b, b, out=obs)
+            if v < nb or v > b:  # rare: clip only then (b is exact in float32)
+                np.clip(obs, nb, b, out=obs)
                 break
         return obs
 
@@ -255,7 +263,9 @@ class PathFollowingEnv(gym.Env):
         x, y, th = self._pose
         x, y, th = _unicycle(x, y, th, u, omega, self.dt, SCALAR, self._cs)
         lo, hi = self.field
-        out = not (lo <= x <= hi and lo <= y <= hi)
+        out = True  # unless the robot is in the field (an if, where CPython's float compares are fastest)
+        if lo <= x <= hi and lo <= y <= hi:
+            out = False
         at_wall = out and self.on_leave == "clamp"
         if at_wall:  # the robot stays inside the field and the episode goes on
             x = lo if x < lo else (hi if x > hi else x)

@@ -51,11 +51,15 @@ class Path:
         self._s = np.zeros(len(pts))
         np.cumsum(seg_len, out=self._s[1:])
         self.length = float(self._s[-1])
-        # plain-float copies for the per-step queries
+        # plain-float copies for the per-step queries, computed once per path
         self._sl = self._s.tolist()
         self._pl = [tuple(p) for p in pts.tolist()]
         self._tl = [tuple(t) for t in self._tangents.tolist()]
+        self._nl = [(-ty, tx) for tx, ty in self._tl]  # unit left normals
         self._last = len(self._tl) - 1
+        # segment i as (s0, s1, ox, oy, tx, ty): its arc lengths, its origin and its unit tangent
+        self._segs = [(s0, s1, ox, oy, tx, ty)
+                      for s0, s1, (ox, oy), (tx, ty) in zip(self._sl, self._sl[1:], self._pl, self._tl)]
 
     def __repr__(self) -> str:
         return f"Path({len(self.points)} points, length={self.length:.3f})"
@@ -111,7 +115,8 @@ class Path:
         s = 0.0 if s < 0.0 else (self.length if s > self.length else s)
         i = bisect_right(self._sl, s) - 1
         i = 0 if i < 0 else (self._last if i > self._last else i)
-        (px, py), (tx, ty), ds = self._pl[i], self._tl[i], s - self._sl[i]
+        s0, _, px, py, tx, ty = self._segs[i]
+        ds = s - s0
         return px + ds * tx, py + ds * ty
 
     def frame_at(self, s: float) -> tuple[tuple[float, float], tuple[float, float]]:
@@ -127,17 +132,16 @@ class Path:
         """:meth:`project` with everything given as floats (the tracker's per-step call)."""
         s_hi = self.length if s_hi is None or s_hi > self.length else s_hi
         s_lo = 0.0 if s_lo < 0.0 else (s_hi if s_lo > s_hi else s_lo)
-        sl, pl, tl, hypot, last = self._sl, self._pl, self._tl, math.hypot, self._last
+        sl, segs, hypot, last = self._sl, self._segs, math.hypot, self._last
         i0, i1 = bisect_right(sl, s_lo) - 1, bisect_right(sl, s_hi) - 1  # :meth:`_index`, inlined
         i0, i1 = (0 if i0 < 0 else (last if i0 > last else i0)), (0 if i1 < 0 else (last if i1 > last else i1))
         best_s, best_d = s_lo, math.inf
-        for i in range(i0, i1 + 1):
-            s0, s1 = sl[i], sl[i + 1]
+        for s0, s1, ox, oy, tx, ty in segs[i0:i1 + 1]:
             a, b = (s0 if s0 > s_lo else s_lo), (s1 if s1 < s_hi else s_hi)
-            (ox, oy), (tx, ty) = pl[i], tl[i]
             f = s0 + (px - ox) * tx + (py - oy) * ty  # arc length of the foot point
             f = a if f < a else (b if f > b else f)
-            d = hypot(ox + (f - s0) * tx - px, oy + (f - s0) * ty - py)
+            ds = f - s0
+            d = hypot(ox + ds * tx - px, oy + ds * ty - py)
             if d < best_d:
                 best_s, best_d = f, d
         return best_s, best_d
@@ -152,9 +156,12 @@ class Path:
         s = 0.0 if s < 0.0 else (self.length if s > self.length else s)
         i = bisect_right(self._sl, s) - 1  # :meth:`_index` inlined, as in :meth:`point_at`
         i = 0 if i < 0 else (self._last if i > self._last else i)
-        (ox, oy), (tx, ty), ds = self._pl[i], self._tl[i], s - self._sl[i]
-        e = (px - ox - ds * tx) * -ty + (py - oy - ds * ty) * tx
-        return e, (-ty, tx), (tx, ty)
+        s0, _, ox, oy, tx, ty = self._segs[i]
+        normal = self._nl[i]
+        nx, ny = normal
+        ds = s - s0
+        e = (px - ox - ds * tx) * nx + (py - oy - ds * ty) * ny
+        return e, normal, self._tl[i]
 
     def signed_error(self, point, s: float) -> float:
         """Signed distance of ``point`` from the path point at ``s``, positive to the left."""
@@ -191,19 +198,17 @@ class PathTracker:
 
     def advance(self, px: float, py: float) -> None:
         """:meth:`update` for the tracked point given as two floats (the envs' per-step call)."""
-        if not self.started:
+        s, lookahead, path, started = self.s, self.lookahead, self.path, self.started
+        if not started:
             sx, sy = self._start
-            self.started = math.hypot(px - sx, py - sy) <= self.lookahead
-        s_new, self.error = self.path._project(px, py, self.s, self.s + self.lookahead)
-        self.foot = s_new
-        if self.started:
-            if self.error <= self.lookahead and s_new > self.s:
-                self.s = s_new
+            self.started = started = math.hypot(px - sx, py - sy) <= lookahead
+        self.foot, self.error = s_new, error = path._project(px, py, s, s + lookahead)
+        if started:
+            if error <= lookahead and s_new > s:
+                self.s = s = s_new
             ex, ey = self._end
-            self.finished = (
-                self.s >= self.path.length - self.goal_tolerance
-                and math.hypot(px - ex, py - ey) <= self.goal_tolerance
-            )
+            tolerance = self.goal_tolerance
+            self.finished = s >= path.length - tolerance and math.hypot(px - ex, py - ey) <= tolerance
 
     def target_arclengths(self, n: int) -> list[float]:
         base = self.s + self.lookahead if self.started else 0.0
@@ -267,18 +272,21 @@ def random_polyline(
         x, y, h = rng.random(3).tolist()
         return [(lo + (hi - lo) * x, lo + (hi - lo) * y)], math.pi * (2.0 * h - 1.0)
 
+    da, dl, cos, sin = a1 - a0, l1 - l0, math.cos, math.sin
+    draws = np.empty(3)
     pts, heading = fresh_start()
     tries = 0
     while len(pts) <= n_segments:
         if tries >= max_tries:  # boxed in: restart from a new point
             (pts, heading), tries = fresh_start(), 0
-        r_sign, r_turn, r_len = rng.random(3).tolist()
-        turn = 0.0 if len(pts) == 1 else (1.0 if r_sign < 0.5 else -1.0) * (a0 + (a1 - a0) * r_turn)
-        length = l0 + (l1 - l0) * r_len
+        r_sign, r_turn, r_len = rng.random(out=draws).tolist()  # as rng.random(3), into one buffer
+        turn = 0.0 if len(pts) == 1 else (1.0 if r_sign < 0.5 else -1.0) * (a0 + da * r_turn)
+        length = l0 + dl * r_len
         tries += 1
+        px, py = pts[-1]
         for h in (heading + turn, heading - turn):  # if a turn leaves the field, try its mirror
-            x, y = pts[-1][0] + length * math.cos(h), pts[-1][1] + length * math.sin(h)
-            if lo <= x <= hi and lo <= y <= hi:
+            x, y = px + length * cos(h), py + length * sin(h)
+            if lo <= x and x <= hi and lo <= y and y <= hi:
                 pts.append((x, y))
                 heading = h
                 break

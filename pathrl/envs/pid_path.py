@@ -51,7 +51,6 @@ import numpy as np
 
 from pathrl._checks import check_action, check_interval, check_positive
 from pathrl.envs._path_env import PathFollowingEnv, to_range, to_ranges
-from pathrl.envs.paths import Path
 
 
 def pid_velocities(e: float, e_integral: float, e_rate: float, gains, normal, tangent, speed: float,
@@ -78,6 +77,7 @@ class UnicyclePIDEnv(PathFollowingEnv):
     """PID-gains path following (see the module docstring)."""
 
     n_extra_obs = 2
+    __slots__ = ("_approach_line", "_e_prev", "_e_int")  # per-step state (see PathFollowingEnv)
 
     def __init__(
         self,
@@ -96,11 +96,10 @@ class UnicyclePIDEnv(PathFollowingEnv):
             check_interval(name, r, low=0.0)
             for name, r in (("kp_range", kp_range), ("ki_range", ki_range), ("kd_range", kd_range))
         )
-        self._lows, self._highs = zip(*self.gain_ranges)
         self.integral_limit = check_positive("integral_limit", integral_limit)
         super().__init__(path=path, **kwargs)
         self.action_space = gym.spaces.Box(-1.0, 1.0, shape=(3,), dtype=np.float32)
-        self._approach: Path | None = None
+        self._approach_line = None  # the approach as (ox, oy, length, tangent, normal), set at reset
         self._e_prev = 0.0
         self._e_int = 0.0
 
@@ -120,9 +119,14 @@ class UnicyclePIDEnv(PathFollowingEnv):
         tracker = self.tracker
         if tracker.started:
             return self.path._local_frame(hx, hy, tracker.foot)
-        approach = self._approach
-        s, _ = approach._project(hx, hy, 0.0, None)
-        return approach._local_frame(hx, hy, s)
+        # the approach is one segment: the foot of the point on it (``approach._project``), then
+        # the error there (``approach._local_frame``), with the segment's constants kept at reset
+        ox, oy, length, tangent, normal = self._approach_line
+        tx, ty = tangent
+        nx, ny = normal
+        s = 0.0 + (hx - ox) * tx + (hy - oy) * ty
+        s = 0.0 if s < 0.0 else (length if s > length else s)
+        return (hx - ox - s * tx) * nx + (hy - oy - s * ty) * ny, normal, tangent
 
     def gains(self, action) -> np.ndarray:
         """``(K_p, K_i, K_d)`` for a policy action in [-1, 1]^3."""
@@ -131,7 +135,12 @@ class UnicyclePIDEnv(PathFollowingEnv):
     def on_reset(self) -> None:
         (hx, hy), (px, py) = self.tracked_point(), self.path.point_at(0.0)
         far = math.hypot(hx - px, hy - py) > 1e-9
-        self._approach = Path([(hx, hy), (px, py)]) if far else Path([(hx - 1e-3, hy - 1e-3), (hx, hy)])
+        (ox, oy), (ex, ey) = ((hx, hy), (px, py)) if far else ((hx - 1e-3, hy - 1e-3), (hx, hy))
+        # the one segment of ``Path([(ox, oy), (ex, ey)])``, computed as Path computes it
+        dx, dy = ex - ox, ey - oy
+        length = float(np.hypot(dx, dy))
+        tx, ty = dx / length, dy / length
+        self._approach_line = (ox, oy, length, (tx, ty), (-ty, tx))
         self._e_prev, _, _ = self.reference()
         self._e_int = 0.0
 
@@ -139,7 +148,9 @@ class UnicyclePIDEnv(PathFollowingEnv):
         return [self._e_prev, self._e_int]
 
     def velocities(self, action):
-        k = list(map(to_range, check_action(action, (3,)), self._lows, self._highs))  # as self.gains(action)
+        a_p, a_i, a_d = check_action(action, (3,))
+        (lo_p, hi_p), (lo_i, hi_i), (lo_d, hi_d) = self.gain_ranges
+        k = [to_range(a_p, lo_p, hi_p), to_range(a_i, lo_i, hi_i), to_range(a_d, lo_d, hi_d)]  # as self.gains(action)
         e, normal, tangent = self.reference()
         lim, dt = self.integral_limit, self.dt
         e_int = self._e_int + e * dt

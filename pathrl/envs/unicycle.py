@@ -69,10 +69,10 @@ class UnicyclePathEnv(PathFollowingEnv):
     def __init__(self, path="random", u_range=(0.2, 1.0), omega_range=(-2.0, 2.0), **kwargs):
         self.u_range = check_interval("u_range", u_range)
         self.omega_range = check_interval("omega_range", omega_range)
-        self._lows, self._highs = zip(self.u_range, self.omega_range)
         super().__init__(path=path, **kwargs)
         self.action_space = gym.spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
 
     def velocities(self, action):
-        u, omega = map(to_range, check_action(action, (2,)), self._lows, self._highs)
-        return u, omega, {}
+        a_u, a_omega = check_action(action, (2,))
+        (lo_u, hi_u), (lo_w, hi_w) = self.u_range, self.omega_range
+        return to_range(a_u, lo_u, hi_u), to_range(a_omega, lo_w, hi_w), {}

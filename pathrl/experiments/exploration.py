@@ -43,7 +43,7 @@ from pathrl._checks import check_int
 from pathrl.config import budget, quick_mode
 from pathrl.experiments.runner import Job, code_provenance, load_result, run_jobs
 from pathrl.resources import results_dir
-from pathrl.rl.backends import backend_of, check_backend
+from pathrl.rl.backends import BACKENDS, FUSED, ONLINE_BACKENDS, backend_of, check_backend
 from pathrl.rl.callbacks import progress_callbacks
 
 #: Table 2 of the PPS paper: final coverage (percent of visited bins) by (method, exploring starts).
@@ -215,15 +215,12 @@ def run_online(
     ``method`` names the result's method in the tables: ``algo`` by default, or a key of
     :data:`ONLINE_VARIANTS` that matches ``algo`` and ``preset`` (``"sac_sb3"``, ``"sac_2x"``; the
     caller gives ``steps`` already multiplied, as :func:`make_jobs` does). ``backend`` is
-    ``"sb3"``, ``"sbx"`` or None, the faster one installed (:func:`pathrl.rl.backends.default_backend`);
-    the result records the one used. ``init="sb2"`` initialises the networks as SB2 did (SB3 only,
+    ``"sb3"``, ``"sbx"``, ``"fused"`` (:mod:`pathrl.rl.fused`: env, buffer and update in one
+    compiled loop; the "sb2" preset only) or None, the faster one installed
+    (:func:`pathrl.rl.backends.default_backend`); the result records the one used. ``init="sb2"`` initialises the networks as SB2 did (SB3 only,
     :mod:`pathrl.rl.initialisation`); the result records it when given.
     """
-    import gymnasium as gym
-
-    from pathrl.analysis.evaluation import evaluate_episode, evaluation_schedule
-    from pathrl.rl.agents import TimeoutAsTerminal, gaussian_noise, make_agent
-    from pathrl.rl.callbacks import EpisodeEvaluator, StateRecorder
+    from pathrl.analysis.evaluation import evaluation_schedule
 
     if algo not in ONLINE:
         raise ValueError(f"algo must be one of {ONLINE}, got {algo!r}")
@@ -233,44 +230,92 @@ def run_online(
             f"(one of {ONLINE_VARIANTS}), got {method!r}"
         )
     steps = check_int("steps", steps, low=EPISODE_STEPS)
-    env = gym.make("pathrl/DoubleIntegrator-v0", exploring_starts=bool(exploring_starts))
-    if timeout_as_terminal:
-        env = TimeoutAsTerminal(env)
     agent_kw = _agent_overrides(overrides)
     if noise_sigma is not None:
         if algo != "ddpg":
             raise ValueError(f"noise_sigma is for DDPG, got algo={algo!r}")
+        from pathrl.rl.agents import gaussian_noise
+
         agent_kw["action_noise"] = gaussian_noise(noise_sigma, 1)
-    model = make_agent(algo, env, preset=preset, seed=seed, backend=check_backend(backend, algo, steps),
-                       obs_clip=obs_clip, init=init, **agent_kw)
-    eval_env = _eval_env()
-    recorder = StateRecorder()
+    backend = check_backend(backend, algo, steps, allowed=_online_backends(preset))
     schedule = evaluation_schedule(steps // EPISODE_STEPS, n_eval, eval_spacing)
-    evaluator = EpisodeEvaluator(lambda m: evaluate_episode(m, eval_env), schedule)
-    started_at, t0 = time.time(), time.perf_counter()
-    model.learn(steps, callback=[recorder, evaluator, *progress_callbacks(progress)])
-    seconds = time.perf_counter() - t0
+    settings = dict(algo=algo, exploring_starts=bool(exploring_starts), seed=seed, steps=steps, preset=preset,
+                    timeout_as_terminal=bool(timeout_as_terminal), obs_clip=obs_clip, agent_kw=agent_kw,
+                    schedule=schedule, progress=progress)
+    started_at = time.time()
+    if backend == FUSED:
+        if init is not None:
+            raise ValueError(f"init={init!r} is for SB3's torch layers (backend 'sb3'), not the fused backend")
+        trained = _train_fused(**settings)
+    else:
+        trained = _train_sb(**settings, backend=backend, init=init)
+    seconds = trained["seconds"]
     return {
         "algo": method or algo,
         "exploring_starts": bool(exploring_starts),
         "seed": seed,
         "steps": steps,
         "preset": preset,
-        "backend": backend_of(model),
+        "backend": trained["backend"],
         "noise_sigma": noise_sigma,
         "timeout_as_terminal": bool(timeout_as_terminal),
         "obs_clip": obs_clip,
         "overrides": overrides_record(overrides),
         **({"init": init} if init is not None else {}),
+        **({"compile_seconds": trained["compile_seconds"]} if "compile_seconds" in trained else {}),
         # PPO collects whole 128-step rollouts, so it may run a few steps past ``steps``
-        **_coverage_fields(recorder.states[:steps], steps // ONLINE_VARIANTS.get(method, (0, 0, 1))[2], "training"),
-        **_score_fields(evaluator.results),
-        "episode_returns": np.asarray(evaluator.episode_returns),
+        **_coverage_fields(trained["states"][:steps], steps // ONLINE_VARIANTS.get(method, (0, 0, 1))[2], "training"),
+        **_score_fields(trained["evaluations"]),
+        "episode_returns": np.asarray(trained["episode_returns"]),
         "train_seconds": seconds,
         "seconds_per_step": seconds / steps,
         "started_at": started_at,
         "finished_at": time.time(),
     }
+
+
+def _online_backends(preset: str) -> tuple:
+    """The backends of an online run at ``preset``: the fused loop carries the sb2 preset only."""
+    return ONLINE_BACKENDS if preset == "sb2" else BACKENDS
+
+
+def _train_sb(algo, exploring_starts, seed, steps, preset, timeout_as_terminal, obs_clip, agent_kw, schedule,
+              progress, backend, init) -> dict:
+    """:func:`run_online`'s training on SB3 or sbx: ``model.learn`` with the state recorder and
+    the Figure 3 evaluator as callbacks."""
+    import gymnasium as gym
+
+    from pathrl.analysis.evaluation import evaluate_episode
+    from pathrl.rl.agents import TimeoutAsTerminal, make_agent
+    from pathrl.rl.callbacks import EpisodeEvaluator, StateRecorder
+
+    env = gym.make("pathrl/DoubleIntegrator-v0", exploring_starts=exploring_starts)
+    if timeout_as_terminal:
+        env = TimeoutAsTerminal(env)
+    model = make_agent(algo, env, preset=preset, seed=seed, backend=backend, obs_clip=obs_clip, init=init, **agent_kw)
+    eval_env = _eval_env()
+    recorder = StateRecorder()
+    evaluator = EpisodeEvaluator(lambda m: evaluate_episode(m, eval_env), schedule)
+    t0 = time.perf_counter()
+    model.learn(steps, callback=[recorder, evaluator, *progress_callbacks(progress)])
+    return {"seconds": time.perf_counter() - t0, "backend": backend_of(model), "states": recorder.states,
+            "evaluations": evaluator.results, "episode_returns": evaluator.episode_returns}
+
+
+def _train_fused(algo, exploring_starts, seed, steps, preset, timeout_as_terminal, obs_clip, agent_kw, schedule,
+                 progress) -> dict:
+    """:func:`run_online`'s training on the fused backend (:mod:`pathrl.rl.fused`): the same
+    states, evaluations and episode returns, from one compiled loop."""
+    from pathrl.rl import fused
+    from pathrl.rl.fused.loop import train
+
+    agent = fused.make(algo, preset, exploring_starts=exploring_starts, timeout_as_terminal=timeout_as_terminal,
+                       obs_clip=obs_clip, **agent_kw)
+    t0 = time.perf_counter()
+    out = train(agent, seed, steps, eval_episodes=schedule, progress=progress)
+    return {"seconds": time.perf_counter() - t0, "backend": "fused", "states": out["states"],
+            "evaluations": out["evaluations"], "episode_returns": out["episode_returns"],
+            "compile_seconds": out["compile_seconds"]}
 
 
 def run_pps(
@@ -383,7 +428,8 @@ def make_jobs(seeds, steps: int, methods=None, preset: str = "sb2", backend: str
     ``sb2_settings=False`` is the configuration of the first reproduction (SB3's handling of time
     limits, no observation clip), whose results are in ``results/exploration-round1``.
 
-    ``backend`` ("sb3", "sbx", or None: the faster installed per algorithm) is resolved here, so
+    ``backend`` ("sb3", "sbx", "fused" for the online runs with PPS on the faster of the other
+    two, or None: the faster installed per algorithm) is resolved here, so
     each job names the one it runs on; an SB3 job keeps the arguments of earlier versions (no
     ``backend`` key), so the committed SB3 results resume."""
     methods = list(METHODS if methods is None else methods)
@@ -418,7 +464,11 @@ def make_jobs(seeds, steps: int, methods=None, preset: str = "sb2", backend: str
             if sb2_settings and fn.endswith("run_online") and kw["preset"] == "sb2":
                 kw.update(SB2_JOB_SETTINGS[kw["algo"]])
             base = kw.get("algo", "sac")  # PPS trains a SAC
-            chosen = check_backend(backend, base, kw["steps"])
+            allowed = _online_backends(kw["preset"]) if fn.endswith("run_online") else BACKENDS
+            # PPS trains offline from its tree, and the fused loop carries the sb2 preset only: with
+            # --backend fused, those runs take the faster of SB3 and sbx
+            chosen = check_backend(None if backend == FUSED and FUSED not in allowed else backend, base, kw["steps"],
+                                   allowed=allowed)
             jobs.append(Job(job_name(algo, es, seed), fn, _with_backend(kw, chosen)))
     return jobs
 
@@ -497,7 +547,9 @@ def reproduce(
     :data:`EXTENSIONS` for ours. With ``report_only`` nothing runs: the outputs are written from
     the runs finished so far (for a look at a reproduction still in progress). Returns the
     summary written to ``summary.json``. ``backend`` ("sb3" or "sbx") runs every agent on that
-    backend; None runs each algorithm on the faster one installed (:data:`pathrl.rl.backends.FASTEST`),
+    backend, "fused" the online runs of the sb2 preset on :mod:`pathrl.rl.fused` (the rest on the
+    faster of the other two); None runs each on the fastest installed
+    (:func:`pathrl.rl.backends.default_backend`: fused for the online runs of the paper's preset),
     and finished runs in ``out`` keep the backend that made them. ``scheduler`` runs the jobs on a
     Dask cluster (:func:`~pathrl.experiments.runner.run_jobs`: ``"local"`` for a ``LocalCluster`` of
     ``jobs`` workers, or a scheduler's address); the results come back here and are written into ``out``.

@@ -267,20 +267,29 @@ def _budget_score(trace: list[dict], budget: int, every: int) -> dict:
 
 
 # ------------------------------------------------------------------------------- jobs and controls
-def _control_job(variant: Variant, seed: int, steps: int) -> Job:
-    """The reproduction's job for ``variant``'s control method and ``seed``."""
+def _control_job(variant: Variant, seed: int, steps: int, control_dirs=()) -> Job:
+    """The reproduction's job for ``variant``'s control method and ``seed``. A control already
+    finished in one of ``control_dirs`` keeps the backend that made it, as a resumed reproduction
+    does, so that the variant (which takes the control's arguments) runs on the same backend."""
+    from pathrl.experiments.exploration import _keep_finished_backends
+
     (job,) = make_jobs([seed], steps, [variant.control])
+    for d in control_dirs:
+        (kept,) = _keep_finished_backends([job], Path(d))
+        if _find_control(kept, [Path(d)]) is not None:
+            return kept
     return job
 
 
-def ablation_jobs(name: str, seeds, steps: int) -> list[tuple[Variant, Job, Job]]:
-    """``(variant, its job, its control's job)`` for every variant of ablation ``name`` and seed."""
+def ablation_jobs(name: str, seeds, steps: int, control_dirs=()) -> list[tuple[Variant, Job, Job]]:
+    """``(variant, its job, its control's job)`` for every variant of ablation ``name`` and seed;
+    controls finished in ``control_dirs`` keep their backend (:func:`_control_job`)."""
     if name not in ABLATIONS:
         raise ValueError(f"ablation must be one of {sorted(ABLATIONS)}, got {name!r}")
     out = []
     for seed in seeds:
         for v in ABLATIONS[name].variants:
-            control = _control_job(v, seed, steps)
+            control = _control_job(v, seed, steps, control_dirs)
             if v.fn.endswith("run_pps_budget"):
                 kw = {"seed": seed, "steps": steps}
                 if steps < 100_000:  # quick mode: budgets a smoke run can reach
@@ -319,7 +328,7 @@ def reproduce_ablation(name: str, seeds=None, steps=None, jobs=None, quick=False
     out = Path(out) if out is not None else base / "ablations" / name
     out.mkdir(parents=True, exist_ok=True)
     control_dirs = [out] + ([] if quick else [Path(controls) if controls is not None else Path("results/exploration")])
-    triples = ablation_jobs(name, range(n_seeds), steps)
+    triples = ablation_jobs(name, range(n_seeds), steps, control_dirs)
     to_run = [job for _, job, _ in triples]
     for _, _, control in triples:
         if _find_control(control, control_dirs) is None and control.name not in {j.name for j in to_run}:

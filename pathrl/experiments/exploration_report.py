@@ -552,7 +552,8 @@ def run_backends(runs) -> list[str]:
 
 
 #: The packages that make up each backend, named with their versions in the README.
-BACKEND_PACKAGES = {"sb3": ("torch", "stable-baselines3"), "sbx": ("jax", "jaxlib", "flax", "sbx-rl")}
+BACKEND_PACKAGES = {"sb3": ("torch", "stable-baselines3"), "sbx": ("jax", "jaxlib", "flax", "sbx-rl"),
+                    "fused": ("jax", "jaxlib", "optax")}
 
 
 def _version(package: str) -> str:
@@ -567,7 +568,8 @@ def _version(package: str) -> str:
 
 def _machine(backends=("sb3",)) -> str:
     """The machine writing the report, and the versions installed of the packages of the
-    ``backends`` that made the runs (torch and SB3 for "sb3"; jax, jaxlib, flax and sbx for "sbx")."""
+    ``backends`` that made the runs (torch and SB3 for "sb3"; jax, jaxlib, flax and sbx for "sbx";
+    jax, jaxlib and optax for "fused")."""
     cpu = platform.processor() or platform.machine()
     try:
         for line in Path("/proc/cpuinfo").read_text().splitlines():

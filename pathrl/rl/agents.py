@@ -274,6 +274,17 @@ def preset_kwargs(algo: str, preset: str = "sb2") -> dict:
     return copy.deepcopy(PRESETS[preset][algo])
 
 
+def with_overrides(kwargs: dict, overrides: dict) -> dict:
+    """A preset's constructor arguments with ``overrides`` replacing single ones; ``policy_kwargs``
+    given there are merged into the preset's, not swapped for them."""
+    out = dict(kwargs)
+    overrides = dict(overrides)
+    if "policy_kwargs" in overrides:
+        out["policy_kwargs"] = {**out.get("policy_kwargs", {}), **(overrides.pop("policy_kwargs") or {})}
+    out.update(overrides)
+    return out
+
+
 def gaussian_noise(sigma: float, action_dim: int) -> NormalActionNoise:
     """Zero-mean Gaussian action noise of standard deviation ``sigma`` per action dimension."""
     sigma = check_real("sigma", sigma, low=0.0, low_open=True)
@@ -314,14 +325,10 @@ def make_agent(algo: str, env, preset: str = "sb2", seed: int = 0, backend: str 
     if "start_steps" in kwargs:
         cls = with_start_steps(cls)
     sigma = kwargs.pop("noise_sigma", None)
-    if "policy_kwargs" in overrides:
-        merged = dict(kwargs.get("policy_kwargs", {}))
-        merged.update(overrides.pop("policy_kwargs") or {})
-        kwargs["policy_kwargs"] = merged
     if algo == "ddpg" and "action_noise" not in overrides and sigma is not None:
         action_dim = int(np.prod(_action_space(env).shape))
         kwargs["action_noise"] = gaussian_noise(sigma, action_dim)
-    kwargs.update(overrides)
+    kwargs = with_overrides(kwargs, overrides)
     kwargs.setdefault("verbose", 0)
     if obs_clip is not None:
         bound = check_real("obs_clip", obs_clip, low=0.0, low_open=True)

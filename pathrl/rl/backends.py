@@ -24,6 +24,12 @@ import sys
 import warnings
 
 BACKENDS = ("sb3", "sbx")
+#: The third backend, for the PPS paper's online runs only (:mod:`pathrl.rl.fused`): PPO, DDPG and
+#: SAC with the double integrator, the buffer and the update compiled into one ``lax.scan``. It is
+#: not an SB3-API agent (no ``learn``/``predict``), so :func:`pathrl.rl.agents.make_agent` does not
+#: take it; :func:`pathrl.experiments.exploration.run_online` does.
+FUSED = "fused"
+ONLINE_BACKENDS = (*BACKENDS, FUSED)
 
 #: The faster backend per algorithm at the PPS paper's (SB2) settings, from
 #: ``python benchmarks/backends.py`` on the course machine (2 cores, one thread each; ms per env
@@ -35,6 +41,17 @@ BACKENDS = ("sb3", "sbx")
 #: 3 of 3 sbx runs at coverage 0.005%, against 13.6% on SB3, whose torch layers start with non-zero
 #: biases). The science, not the speed, decides.
 FASTEST = {"sac": "sbx", "ddpg": "sb3", "ppo": "sb3"}
+
+#: The online algorithms that the exploration experiment runs on :data:`FUSED` by default (when JAX
+#: and optax are installed; runs of 10^4 steps or more). The evidence, ``results/exploration/backends.md``:
+#: each update matches SB3's to 2e-6 from the same weights and batches (``tests/test_fused_*.py``), and
+#: 11 fused runs a method against the first reproduction's 11 SB3 runs differ in neither mean coverage
+#: nor median score (every 95% interval includes 0), ending at the same goals; 10-100x faster per env step.
+#: No run is too short for it (unlike :data:`SBX_MIN_STEPS`): it compiles one program per run (5-10
+#: CPU-seconds, about 1 from JAX's persistent cache), and the quick reproduction took 73.9 s with its
+#: online runs on SB3, 54.5 s fused with a cold cache and 35.9 s warm, one after the other under the
+#: same load (`--quick`, `--jobs 1`).
+FUSED_DEFAULT: tuple[str, ...] = ("ppo", "ddpg", "sac")
 
 #: What sbx 0.28 cannot express of SB3's settings, per algorithm (the SB2 notes of
 #: :mod:`pathrl.rl.agents` hold on both backends). Settings not listed map one to one.
@@ -72,8 +89,9 @@ SBX_DIFFERENCES = {
 
 
 def installed(backend: str) -> bool:
-    """True when ``backend``'s package can be imported (``sbx`` needs ``sbx-rl`` and JAX)."""
-    module = {"sb3": "stable_baselines3", "sbx": "sbx"}.get(backend)
+    """True when ``backend``'s package can be imported (``sbx`` needs ``sbx-rl`` and JAX; ``fused``
+    JAX and optax)."""
+    module = {"sb3": "stable_baselines3", "sbx": "sbx", FUSED: "optax"}.get(backend)
     return module is not None and importlib.util.find_spec(module) is not None
 
 
@@ -85,27 +103,33 @@ def installed(backend: str) -> bool:
 SBX_MIN_STEPS = 10_000
 
 
-def default_backend(algo: str, steps: int | None = None) -> str:
+def default_backend(algo: str, steps: int | None = None, online: bool = False) -> str:
     """The faster backend for ``algo`` (:data:`FASTEST`) when it is installed, else ``"sb3"``;
-    SB3 too for a run of fewer than :data:`SBX_MIN_STEPS` ``steps`` (None: a long run)."""
+    SB3 too for a run of fewer than :data:`SBX_MIN_STEPS` ``steps`` (None: a long run). With
+    ``online`` (an online run of the exploration experiment), :data:`FUSED` where
+    :data:`FUSED_DEFAULT` has it and it is installed, whatever ``steps``."""
     if algo not in FASTEST:
         raise ValueError(f"algo must be one of {sorted(FASTEST)}, got {algo!r}")
+    if online and algo in FUSED_DEFAULT and installed(FUSED):
+        return FUSED
     fast = FASTEST[algo]
     if steps is not None and steps < SBX_MIN_STEPS:
         return "sb3"
     return fast if installed(fast) else "sb3"
 
 
-def check_backend(backend: str | None, algo: str, steps: int | None = None) -> str:
-    """``backend`` checked, or :func:`default_backend` of ``algo`` (for a run of ``steps``) when
+def check_backend(backend: str | None, algo: str, steps: int | None = None, allowed=BACKENDS) -> str:
+    """``backend`` checked against ``allowed`` (:data:`ONLINE_BACKENDS` for the exploration
+    experiment's online runs), or :func:`default_backend` of ``algo`` (for a run of ``steps``) when
     it is None."""
     if backend is None:
-        return default_backend(algo, steps)
-    if backend not in BACKENDS:
-        raise ValueError(f"backend must be one of {BACKENDS} or None (the fastest installed), got {backend!r}")
+        return default_backend(algo, steps, online=FUSED in allowed)
+    if backend not in allowed:
+        raise ValueError(f"backend must be one of {allowed} or None (the fastest installed), got {backend!r}")
     if not installed(backend):
         raise ValueError(
-            f"backend {backend!r} is not installed: pip install -e '.[fast]' (see README), or use backend='sb3'"
+            f"backend {backend!r} is not installed: pip install -e '.[{'fused' if backend == FUSED else 'fast'}]' "
+            "(see README), or use backend='sb3'"
         )
     return backend
 

@@ -1,0 +1,48 @@
+"""The fused backend: PPO, DDPG and SAC with the env, buffer and update in one compiled
+``jax.lax.scan`` (:mod:`pathrl.rl.fused.loop`), for the PPS paper's double integrator.
+
+The third backend beside SB3 and sbx (:mod:`pathrl.rl.backends`), for the reproduction's online
+runs, where per-step Python overhead, not arithmetic, costs the time. Each algorithm is a module
+named after it (:mod:`~pathrl.rl.fused.sac`, :mod:`~pathrl.rl.fused.ddpg`,
+:mod:`~pathrl.rl.fused.ppo`) whose frozen dataclass carries the SB2 preset's settings of
+:data:`pathrl.rl.agents.PRESETS`, each with its source, and says beside it what differs.
+JAX runs on one intra-op thread (:func:`pathrl.rl.backends.jax_single_thread`), set before it is
+first imported here.
+"""
+
+import importlib
+
+from pathrl.rl.backends import jax_single_thread
+
+jax_single_thread()
+
+#: Where each algorithm's dataclass lives.
+ALGORITHMS = {"sac": ("pathrl.rl.fused.sac", "SAC"), "ddpg": ("pathrl.rl.fused.ddpg", "DDPG"),
+              "ppo": ("pathrl.rl.fused.ppo", "PPO")}
+
+
+def make(algo: str, preset: str = "sb2", exploring_starts: bool = False, timeout_as_terminal: bool = False,
+         obs_clip: float | None = None, **overrides):
+    """The fused ``algo`` at ``preset``'s settings, with ``overrides`` of constructor arguments merged
+    as :func:`pathrl.rl.agents.make_agent` merges them (``policy_kwargs`` into the preset's).
+
+    Only the PPS paper's preset, "sb2", is carried: the fused dataclasses default to it, and each
+    ``from_preset`` refuses, with a ValueError naming it, any setting it cannot express.
+    ``obs_clip`` is SB2's DDPG observation clip (DDPG only)."""
+    from pathrl.rl.agents import preset_kwargs, with_overrides
+
+    if algo not in ALGORITHMS:
+        raise ValueError(f"algo must be one of {sorted(ALGORITHMS)} on the fused backend, got {algo!r}")
+    if preset != "sb2":
+        raise ValueError(f"the fused backend runs the PPS paper's preset 'sb2' only, got preset={preset!r}: "
+                         "use backend 'sb3' or 'sbx'")
+    module, name = ALGORITHMS[algo]
+    cls = getattr(importlib.import_module(module), name)
+    extra = {}
+    if obs_clip is not None:
+        if algo != "ddpg":
+            raise ValueError(f"obs_clip is SB2's DDPG setting, got algo={algo!r}")
+        extra["obs_clip"] = float(obs_clip)
+    kwargs = with_overrides(preset_kwargs(algo, preset), overrides)
+    return cls.from_preset(kwargs, exploring_starts=bool(exploring_starts),
+                           timeout_as_terminal=bool(timeout_as_terminal), **extra)

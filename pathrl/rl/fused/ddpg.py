@@ -1,0 +1,218 @@
+"""DDPG (Lillicrap et al. 2016, "Continuous control with deep reinforcement learning") in one
+compiled scan, at the PPS paper's Stable Baselines 2 settings (``PRESETS["sb2"]["ddpg"]``).
+
+It mirrors SB3's DDPG, which is SB3's TD3 with ``policy_delay=1``, ``target_policy_noise=0`` and
+one critic (``stable_baselines3/ddpg/ddpg.py``), with :class:`pathrl.rl.agents.SB2DDPG`'s two
+learning rates:
+
+- acting (``common/off_policy_algorithm.py`` ``collect_rollouts`` / ``_sample_action``): the
+  actor's tanh output, plus ``noise_sigma`` Gaussian noise clipped to [-1, 1] if any, is stored
+  in the buffer and sent to the env; uniform random actions while ``steps < learning_starts``;
+- storing (``common/buffers.py`` ``ReplayBuffer.add`` with ``handle_timeout_termination``): the raw
+  observation and the terminal observation; ``done`` is 0 at a time-limit end (SB3 bootstraps
+  through it) unless ``timeout_as_terminal``, SB2's single ``done`` flag
+  (:class:`~pathrl.rl.agents.TimeoutAsTerminal`);
+- training (``td3/td3.py`` ``train``): after every ``train_freq`` env steps past
+  ``learning_starts``, ``gradient_steps`` times: one batch, the critic's MSE step towards
+  ``r + gamma (1 - done) Q'(s', mu'(s'))``, then the actor's step on ``-Q(s, mu(s))`` with the
+  updated critic, then polyak of both targets;
+- networks (``td3/policies.py`` ``Actor``, ``common/policies.py`` ``ContinuousCritic``): ReLU MLPs
+  with torch's ``nn.Linear`` init, non-zero biases included (without them the actor outputs 0 at
+  (0, 0) and never moves: :data:`pathrl.rl.backends.SBX_DIFFERENCES`); the critic reads
+  ``concat(obs, action)``; ``obs_clip`` clamps the observation at every network's input, as
+  :class:`~pathrl.rl.agents.ClippedObservation` (SB2's ``observation_range``);
+- Adam as torch's (betas 0.9 / 0.999, eps 1e-8, no weight decay).
+
+``tests/test_fused_ddpg.py`` runs three gradient steps here and in ``SB2DDPG.train`` from the same
+weights on the same batches: every parameter agrees to 2e-6.
+
+Differences from SB3:
+
+- random streams: JAX's threefry keys, not numpy's and torch's generators, so the same seed
+  gives other initial networks, batches and noise than SB3 (the distributions are the same);
+- float32 arithmetic in XLA, so sums and matrix products round differently from torch, and a
+  float32 env (:mod:`pathrl.rl.fused.env`; the gymnasium env steps in float64);
+- SB3 also trains after the very last rollout; a run here stops at the last env step, whose
+  evaluation sees the same policy as SB3's callback does (:mod:`pathrl.rl.fused.loop`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import optax
+
+from pathrl.rl.fused import env
+from pathrl.rl.fused.nets import (
+    Buffer,
+    adam_step,
+    buffer_add,
+    buffer_init,
+    buffer_sample,
+    mlp,
+    mlp_init,
+    polyak,
+    torch_adam,
+)
+
+
+class Nets(NamedTuple):
+    """What a gradient step changes: networks ``(W, b)`` lists, their Adam states, the count."""
+
+    actor: list
+    critic: list
+    actor_target: list
+    critic_target: list
+    actor_opt: optax.OptState
+    critic_opt: optax.OptState
+    updates: jax.Array  # gradient steps taken (SB3's _n_updates)
+
+
+class Carry(NamedTuple):
+    nets: Nets
+    buffer: Buffer
+    env: env.EnvState
+    steps: jax.Array  # env steps taken (SB3's num_timesteps)
+    key: jax.Array
+
+
+@dataclasses.dataclass(frozen=True)
+class DDPG:
+    exploring_starts: bool = False  # env starts uniform over the box (the paper's "+ ES")
+    timeout_as_terminal: bool = False  # SB2_JOB_SETTINGS["ddpg"]: SB2 stored a time-limit end as done=1
+    obs_clip: float | None = None  # SB2_JOB_SETTINGS["ddpg"] 5.0: ddpg.py observation_range=(-5., 5.)
+    noise_sigma: float | None = None  # ddpg.py action_noise=None; Gaussian noise is an ablation
+    gamma: float = 0.99  # ddpg.py gamma=0.99
+    actor_lr: float = 1e-4  # ddpg.py actor_lr=1e-4 (SB2DDPG)
+    critic_lr: float = 1e-3  # ddpg.py critic_lr=1e-3 (SB2DDPG)
+    buffer_size: int = 50_000  # ddpg.py memory_limit=50000
+    batch_size: int = 128  # ddpg.py batch_size=128
+    tau: float = 0.001  # ddpg.py tau=0.001
+    train_freq: int = 100  # ddpg.py nb_rollout_steps=100 (SB3 train_freq=(100, "step"))
+    gradient_steps: int = 50  # ddpg.py nb_train_steps=50
+    learning_starts: int = 0  # SB2 acted with its policy from the first step (PRESETS comment)
+    net_arch: tuple[int, ...] = (64, 64)  # ddpg/policies.py layers=[64, 64], act_fun=tf.nn.relu, tanh output
+    name = "ddpg"
+
+    # -- networks --------------------------------------------------------------------------------
+    def _clip(self, obs):
+        return obs if self.obs_clip is None else jnp.clip(obs, -self.obs_clip, self.obs_clip)
+
+    def pi(self, actor, obs):
+        """The deterministic action mu(obs) in [-1, 1] (``td3/policies.py`` Actor: tanh output)."""
+        return jnp.tanh(mlp(actor, self._clip(obs)))
+
+    def q(self, critic, obs, action):
+        """Q(obs, action), the critic on concat(obs, action) (``ContinuousCritic``)."""
+        return mlp(critic, jnp.concatenate([self._clip(obs), action], axis=-1))[..., 0]
+
+    def td_target(self, nets: Nets, reward, next_obs, done):
+        """``r + gamma (1 - done) Q'(s', mu'(s'))`` with the target networks (``td3.py`` train)."""
+        next_q = self.q(nets.critic_target, next_obs, self.pi(nets.actor_target, next_obs))
+        return reward + (1.0 - done) * self.gamma * next_q
+
+    # -- protocol --------------------------------------------------------------------------------
+    def init(self, key) -> Carry:
+        k_actor, k_critic, k_env, key = jax.random.split(key, 4)
+        sizes = list(self.net_arch)
+        actor = mlp_init(k_actor, [env.OBS_DIM, *sizes, env.ACT_DIM])
+        critic = mlp_init(k_critic, [env.OBS_DIM + env.ACT_DIM, *sizes, 1])
+        # SB3 copies the online weights into the targets (td3/policies.py make_actor / make_critic).
+        zero = jnp.zeros((), jnp.int32)
+        nets = Nets(actor, critic, actor, critic, torch_adam(self.actor_lr).init(actor),
+                    torch_adam(self.critic_lr).init(critic), zero)
+        return Carry(nets, buffer_init(self.buffer_size, env.OBS_DIM, env.ACT_DIM),
+                     env.reset(k_env, self.exploring_starts), zero, key)
+
+    def step(self, carry: Carry):
+        k_train, k_noise, k_warm, k_reset, key = jax.random.split(carry.key, 5)
+        due = (carry.steps > self.learning_starts) & (carry.steps % self.train_freq == 0)
+        # only the networks pass through the cond: the training reads the buffer, never writes it
+        nets = jax.lax.cond(due, lambda n: self._train(n, carry.buffer, k_train), lambda n: n, carry.nets)
+        action = self.pi(nets.actor, carry.env.xv)
+        if self.learning_starts > 0:  # SB3's warm-up: uniform actions, then the noise all the same
+            random = jax.random.uniform(k_warm, action.shape, jnp.float32, -1.0, 1.0)
+            action = jnp.where(carry.steps < self.learning_starts, random, action)
+        if self.noise_sigma is not None:
+            noise = self.noise_sigma * jax.random.normal(k_noise, action.shape)
+            action = jnp.clip(action + noise, -1.0, 1.0)
+        state, tr = env.step(carry.env, action, k_reset, self.exploring_starts)
+        done = tr.truncated if self.timeout_as_terminal else jnp.zeros_like(tr.truncated)
+        buffer = buffer_add(carry.buffer, tr.obs, tr.action, tr.reward, tr.next_obs, done)
+        return Carry(nets, buffer, state, carry.steps + 1, key), tr
+
+    def act(self, carry: Carry, obs):
+        return self.pi(carry.nets.actor, obs)
+
+    # -- training --------------------------------------------------------------------------------
+    def _train(self, nets: Nets, buffer: Buffer, key) -> Nets:
+        def body(n, k):
+            return self._gradient_step(n, buffer, k), None
+
+        nets, _ = jax.lax.scan(body, nets, jax.random.split(key, self.gradient_steps))
+        return nets
+
+    def _gradient_step(self, nets: Nets, buffer: Buffer, key) -> Nets:
+        """One of ``td3.py`` train's loop: critic step, actor step on the new critic, both polyaks."""
+        obs, action, reward, next_obs, done = buffer_sample(buffer, key, self.batch_size)
+        target = jax.lax.stop_gradient(self.td_target(nets, reward, next_obs, done))
+        critic_grad = jax.grad(lambda p: jnp.mean((self.q(p, obs, action) - target) ** 2))(nets.critic)
+        critic, critic_opt = adam_step(torch_adam(self.critic_lr), critic_grad, nets.critic_opt, nets.critic)
+        actor_grad = jax.grad(lambda p: -jnp.mean(self.q(critic, obs, self.pi(p, obs))))(nets.actor)
+        actor, actor_opt = adam_step(torch_adam(self.actor_lr), actor_grad, nets.actor_opt, nets.actor)
+        return Nets(actor, critic, polyak(nets.actor_target, actor, self.tau),
+                    polyak(nets.critic_target, critic, self.tau), actor_opt, critic_opt, nets.updates + 1)
+
+    # -- SB3 constructor arguments -----------------------------------------------------------------
+    @classmethod
+    def from_preset(cls, kwargs: dict, exploring_starts: bool = False, timeout_as_terminal: bool = False,
+                    obs_clip: float | None = None) -> DDPG:
+        """The dataclass for SB3 constructor ``kwargs`` (``PRESETS["sb2"]["ddpg"]`` and its overrides);
+        a key or value it cannot express raises ValueError."""
+        from stable_baselines3.common.noise import NormalActionNoise
+        from torch import nn
+
+        from pathrl.rl.agents import SB2DDPG
+
+        out = dict(exploring_starts=exploring_starts, timeout_as_terminal=timeout_as_terminal, obs_clip=obs_clip)
+        for key, value in kwargs.items():
+            if key == "cls":
+                _require(value is SB2DDPG, key, value, "SB2DDPG (its actor_lr and critic_lr)")
+            elif key in ("gamma", "actor_lr", "critic_lr", "tau"):
+                out[key] = float(value)
+            elif key in ("buffer_size", "batch_size", "gradient_steps", "learning_starts"):
+                _require(isinstance(value, int) and value >= (0 if key == "learning_starts" else 1), key, value,
+                         "a positive int")
+                out[key] = value
+            elif key == "train_freq":
+                freq = (value, "step") if isinstance(value, int) else tuple(value)
+                _require(len(freq) == 2 and freq[1] == "step" and isinstance(freq[0], int) and freq[0] >= 1, key,
+                         value, 'an int n or (n, "step")')
+                out[key] = freq[0]
+            elif key == "action_noise":
+                if value is not None:
+                    ok = isinstance(value, NormalActionNoise) and len(value._sigma) == 1 and not any(value._mu)
+                    _require(ok, key, value, "None or gaussian_noise(sigma, 1)")
+                    out["noise_sigma"] = float(value._sigma[0])
+            elif key == "policy_kwargs":
+                for k, v in (value or {}).items():
+                    if k == "net_arch":
+                        _require(isinstance(v, (list, tuple)) and all(isinstance(n, int) and n > 0 for n in v),
+                                 "policy_kwargs.net_arch", v, "a list of positive ints")
+                        out["net_arch"] = tuple(v)
+                    else:
+                        _require(k == "activation_fn" and v is nn.ReLU, f"policy_kwargs.{k}", v,
+                                 "net_arch (a list of ints) and activation_fn=nn.ReLU")
+            else:
+                raise ValueError(f"fused DDPG cannot express {key}={value!r}: allowed keys are cls, gamma, actor_lr, "
+                                 "critic_lr, buffer_size, batch_size, tau, train_freq, gradient_steps, learning_starts, "
+                                 "action_noise, policy_kwargs")
+        return cls(**out)
+
+
+def _require(ok: bool, key: str, value, allowed: str) -> None:
+    if not ok:
+        raise ValueError(f"fused DDPG cannot express {key}={value!r}: allowed is {allowed}")

@@ -1,0 +1,101 @@
+"""The two-goal double integrator of the PPS paper's Table 1, in JAX, for the fused loops.
+
+The same step as :class:`pathrl.envs.double_integrator.DoubleIntegratorEnv`: its zero-order hold
+(:func:`~pathrl.envs.double_integrator._zoh_step`) and its reward
+(:func:`~pathrl.envs.rewards._two_goal`) are the env's own formulas, evaluated on
+:func:`pathrl._backend.jax_namespace`, so there is one definition of each. The state is float32
+here (the gymnasium env keeps float64 and returns float32 observations); ``tests/test_fused_env.py``
+checks that the two agree step by step to float32 round-off.
+
+An episode is 100 steps from (0, 0), or from a state uniform over the box with exploring starts;
+it is never terminated, only truncated, and :func:`step` resets at the truncation, as SB3's
+vectorised env does, returning the state reached (the terminal observation) in its transition.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+
+from pathrl._backend import jax_namespace
+from pathrl.envs.double_integrator import DEFAULT_LIMITS, _zoh_step
+from pathrl.envs.rewards import G1, G2, _two_goal
+
+#: Episode length of Table 1 (the registered id's ``max_episode_steps``).
+EPISODE_STEPS = 100
+DT = 0.1
+OBS_DIM, ACT_DIM = 2, 1
+
+_JNP = None
+
+
+def _m():
+    global _JNP
+    if _JNP is None:
+        _JNP = jax_namespace()
+    return _JNP
+
+
+class EnvState(NamedTuple):
+    """``xv``: the state [x, xdot] (float32, shape (2,)); ``t``: steps into the episode (int32)."""
+
+    xv: jax.Array
+    t: jax.Array
+
+
+class Transition(NamedTuple):
+    """One env step: ``obs`` (the state acted in), ``action`` (as the policy gave it, before the
+    env's clip), ``reward``, ``next_obs`` (the state reached, before any reset) and ``truncated``
+    (the time limit ended the episode here)."""
+
+    obs: jax.Array
+    action: jax.Array
+    reward: jax.Array
+    next_obs: jax.Array
+    truncated: jax.Array
+
+
+def start_state(key, exploring_starts: bool) -> jax.Array:
+    """(0, 0), or with ``exploring_starts`` a state uniform over the box of Table 1."""
+    if not exploring_starts:
+        return jnp.zeros(OBS_DIM, jnp.float32)
+    lo = jnp.asarray(DEFAULT_LIMITS.state_low, jnp.float32)
+    hi = jnp.asarray(DEFAULT_LIMITS.state_high, jnp.float32)
+    return jax.random.uniform(key, (OBS_DIM,), jnp.float32, lo, hi)
+
+
+def reset(key, exploring_starts: bool) -> EnvState:
+    return EnvState(start_state(key, exploring_starts), jnp.zeros((), jnp.int32))
+
+
+def dynamics(xv, action) -> tuple[jax.Array, jax.Array]:
+    """The next state and its reward for a policy action in [-1, 1] (clipped, times ``u_max``,
+    as :meth:`DoubleIntegratorEnv.force`)."""
+    u = jnp.clip(action[0], -1.0, 1.0) * DEFAULT_LIMITS.u_max
+    x, v = _zoh_step(xv[0], xv[1], u, DT, DEFAULT_LIMITS, _m())
+    reward = _two_goal(x, v, G1, G2, 1.0, 2.0, _m())
+    return jnp.stack([x, v]).astype(jnp.float32), reward.astype(jnp.float32)
+
+
+def step(state: EnvState, action, key, exploring_starts: bool) -> tuple[EnvState, Transition]:
+    """One step, with the reset at the time limit; ``key`` draws the next start state."""
+    xv_next, reward = dynamics(state.xv, action)
+    t = state.t + 1
+    truncated = t >= EPISODE_STEPS
+    fresh = start_state(key, exploring_starts)
+    new = EnvState(jnp.where(truncated, fresh, xv_next), jnp.where(truncated, 0, t).astype(jnp.int32))
+    return new, Transition(state.xv, jnp.asarray(action, jnp.float32), reward, xv_next, truncated)
+
+
+def episode_from_origin(act, steps: int = EPISODE_STEPS) -> tuple[jax.Array, jax.Array]:
+    """One deterministic episode from (0, 0) under ``act(obs) -> action`` (traced): its
+    undiscounted return and its last state, as :func:`pathrl.analysis.evaluation.evaluate_episode`."""
+
+    def body(xv, _):
+        xv_next, reward = dynamics(xv, act(xv))
+        return xv_next, reward
+
+    final, rewards = jax.lax.scan(body, jnp.zeros(OBS_DIM, jnp.float32), None, length=steps)
+    return rewards.sum(), final

@@ -1,0 +1,110 @@
+"""The fused training loop: env, buffer and update compiled into one ``jax.lax.scan``.
+
+SB3 and sbx step the env in Python and call the network once per step, which costs milliseconds a
+step on the PPS paper's small networks (issue 15: SAC spent 5.5 ms per env step on [64, 64]
+networks, about 500 times what the arithmetic needs). Here an algorithm is a frozen dataclass
+with three pure functions, and XLA compiles a whole chunk of steps:
+
+- ``init(key) -> carry``: networks, optimiser states, buffer, env state, counters and PRNG key;
+- ``step(carry) -> (carry, Transition)``: one env step, in SB3's order *seen from the step's end*:
+  first the training that SB3 does at the end of the previous step (when it is due), then the
+  action, the env step (:func:`pathrl.rl.fused.env.step`) and the store. A chunk of n steps thus
+  ends where SB3 calls its callbacks at the n-th step, before that step's training, so an
+  evaluation after a chunk sees the policy that SB3's
+  :class:`~pathrl.rl.callbacks.EpisodeEvaluator` sees;
+- ``act(carry, obs) -> action``: the deterministic action (evaluation).
+
+:func:`train` runs the chunks, evaluates after the scheduled episodes (Figure 3's protocol, as
+:func:`pathrl.analysis.evaluation.evaluate_episode`), and returns what
+:func:`pathrl.experiments.exploration.run_online` records. The same seed gives the same run.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from typing import Protocol
+
+import numpy as np
+
+
+class FusedAlgorithm(Protocol):
+    name: str
+
+    def init(self, key): ...
+
+    def step(self, carry): ...
+
+    def act(self, carry, obs): ...
+
+
+def _chunk_length(steps: int, boundaries) -> int:
+    """The longest chunk that divides ``steps`` and ends at every evaluation step (gcd), so one
+    compiled chunk serves the whole run."""
+    return math.gcd(steps, *boundaries) if boundaries else steps
+
+
+def train(algo: FusedAlgorithm, seed: int, steps: int, eval_episodes=(), progress: bool = False,
+          desc: str | None = None) -> dict:
+    """Train ``algo`` for ``steps`` env steps from ``seed``; evaluate after each episode number in
+    ``eval_episodes`` (counted from 1, 100-step episodes).
+
+    Returns ``states`` (float32, (steps, 2): the state reached at each step, as
+    :class:`~pathrl.rl.callbacks.StateRecorder`), ``episode_returns`` (float64, one per finished
+    episode), ``evaluations`` (dicts with ``return``, ``final_state``, ``goal``, ``episode``,
+    ``timestep``), ``compile_seconds`` (the first chunk's wall time, its compilation included) and the
+    final ``carry``.
+    """
+    import jax  # one thread: importing pathrl.rl.fused (this package) set XLA's flags
+
+    from pathrl.analysis.evaluation import goal_reached
+    from pathrl.rl.fused.env import EPISODE_STEPS, episode_from_origin
+
+    eval_steps = sorted({int(e) * EPISODE_STEPS for e in eval_episodes})
+    if any(s < EPISODE_STEPS or s > steps for s in eval_steps):
+        raise ValueError(f"eval_episodes must lie in [1, {steps // EPISODE_STEPS}], got {sorted(eval_episodes)}")
+    seg = _chunk_length(steps, eval_steps)
+
+    @jax.jit
+    def chunk(carry):
+        def body(c, _):
+            c, tr = algo.step(c)
+            return c, (tr.next_obs, tr.reward)
+
+        return jax.lax.scan(body, carry, None, length=seg)
+
+    @jax.jit
+    def evaluate(carry):
+        return episode_from_origin(lambda obs: algo.act(carry, obs))
+
+    from tqdm.auto import tqdm
+
+    carry = algo.init(jax.random.PRNGKey(seed))
+    states, rewards, evaluations = [], [], []
+    t0 = time.perf_counter()
+    compile_seconds = 0.0
+    with tqdm(total=steps, desc=desc or f"{algo.name} (fused)", unit="step", disable=not progress,
+              dynamic_ncols=True) as bar:
+        for k in range(steps // seg):
+            carry, (next_obs, reward) = chunk(carry)
+            states.append(np.asarray(next_obs, dtype=np.float32))
+            rewards.append(np.asarray(reward, dtype=np.float64))
+            if k == 0:
+                compile_seconds = time.perf_counter() - t0
+            done = (k + 1) * seg
+            if done in eval_steps:
+                ret, final = evaluate(carry)
+                final = np.asarray(final, dtype=np.float64)
+                evaluations.append({"return": float(ret), "final_state": final.tolist(),
+                                    "goal": goal_reached(final), "episode": done // EPISODE_STEPS,
+                                    "timestep": done})
+            bar.update(seg)
+    r = np.concatenate(rewards)
+    n_episodes = len(r) // EPISODE_STEPS
+    return {
+        "states": np.concatenate(states),
+        "episode_returns": r[: n_episodes * EPISODE_STEPS].reshape(n_episodes, EPISODE_STEPS).sum(axis=1),
+        "evaluations": evaluations,
+        "compile_seconds": compile_seconds,
+        "carry": carry,
+    }

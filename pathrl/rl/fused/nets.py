@@ -1,0 +1,117 @@
+"""Networks, target updates and the replay buffer of the fused loops, as plain JAX pytrees.
+
+- :func:`mlp_init` / :func:`mlp`: a multilayer perceptron as a list of ``(W, b)`` pairs. Two
+  initialisations, those of the SB3 networks the presets describe: ``"torch"``, PyTorch's
+  ``nn.Linear`` default (weights and biases uniform in ±1/sqrt(fan_in): ``kaiming_uniform_`` with
+  a = sqrt(5), ``torch/nn/modules/linear.py`` ``reset_parameters``), used by SB3's SAC and DDPG;
+  and :func:`orthogonal_init`, SB3's ``ortho_init`` for PPO (orthogonal weights of a given gain,
+  zero biases: ``stable_baselines3/common/policies.py`` ``init_weights``).
+- :func:`polyak`: target <- (1 - tau) target + tau online (SB3's ``polyak_update``).
+- :func:`torch_adam` and :func:`adam_step`: ``torch.optim.Adam`` as SB3 builds it (optax), and one
+  optimiser step of gradients on parameters.
+- :class:`Buffer`: a circular replay buffer of fixed capacity, sampled uniformly with
+  replacement over what it holds (SB3's ``ReplayBuffer.sample``).
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import optax
+
+
+def torch_linear_init(key, fan_in: int, fan_out: int):
+    """PyTorch's default ``nn.Linear`` init: W and b uniform in ±1/sqrt(fan_in)."""
+    kw, kb = jax.random.split(key)
+    bound = 1.0 / jnp.sqrt(fan_in)
+    w = jax.random.uniform(kw, (fan_in, fan_out), jnp.float32, -bound, bound)
+    b = jax.random.uniform(kb, (fan_out,), jnp.float32, -bound, bound)
+    return w, b
+
+
+def orthogonal_init(gain: float):
+    """SB3's ``ortho_init`` for one layer: orthogonal weights scaled by ``gain``, zero biases."""
+
+    def init(key, fan_in: int, fan_out: int):
+        w = jax.nn.initializers.orthogonal(scale=gain)(key, (fan_in, fan_out), jnp.float32)
+        return w, jnp.zeros((fan_out,), jnp.float32)
+
+    return init
+
+
+def mlp_init(key, sizes, init=torch_linear_init, last_init=None) -> list:
+    """Layers ``sizes[0] -> ... -> sizes[-1]``; ``last_init`` (default ``init``) for the output layer."""
+    keys = jax.random.split(key, len(sizes) - 1)
+    n = len(sizes) - 1
+    return [
+        (last_init if (i == n - 1 and last_init is not None) else init)(keys[i], sizes[i], sizes[i + 1])
+        for i in range(n)
+    ]
+
+
+def mlp(params, x, activation=jax.nn.relu):
+    """The network's output (no activation after the last layer)."""
+    for w, b in params[:-1]:
+        x = activation(x @ w + b)
+    w, b = params[-1]
+    return x @ w + b
+
+
+def polyak(target, online, tau: float):
+    """SB3's ``polyak_update``: ``target <- (1 - tau) target + tau online``, leaf by leaf."""
+    return jax.tree.map(lambda t, o: (1.0 - tau) * t + tau * o, target, online)
+
+
+def torch_adam(lr: float, eps: float = 1e-8):
+    """``torch.optim.Adam(lr, betas=(0.9, 0.999), eps)`` in optax: SB3's off-policy optimiser (torch's
+    defaults); SB3's ``ActorCriticPolicy`` (PPO) passes ``eps=1e-5``."""
+    return optax.adam(lr, b1=0.9, b2=0.999, eps=eps)
+
+
+def adam_step(opt, grads, state, params):
+    """One step of optimiser ``opt``: ``(new params, new state)``."""
+    updates, state = opt.update(grads, state, params)
+    return optax.apply_updates(params, updates), state
+
+
+class Buffer(NamedTuple):
+    """Transitions ``(obs, action, reward, next_obs, done)`` in arrays of ``capacity`` rows; ``pos``
+    is the next row to write and ``size`` how many rows hold data."""
+
+    obs: jax.Array
+    action: jax.Array
+    reward: jax.Array
+    next_obs: jax.Array
+    done: jax.Array
+    pos: jax.Array
+    size: jax.Array
+
+
+def buffer_init(capacity: int, obs_dim: int, act_dim: int) -> Buffer:
+    z = jnp.zeros
+    return Buffer(z((capacity, obs_dim)), z((capacity, act_dim)), z((capacity,)), z((capacity, obs_dim)),
+                  z((capacity,)), jnp.zeros((), jnp.int32), jnp.zeros((), jnp.int32))
+
+
+def buffer_add(buf: Buffer, obs, action, reward, next_obs, done) -> Buffer:
+    """Write one transition at ``pos`` (overwriting the oldest once full)."""
+    i = buf.pos
+    capacity = buf.reward.shape[0]
+    return Buffer(
+        buf.obs.at[i].set(obs),
+        buf.action.at[i].set(action),
+        buf.reward.at[i].set(reward),
+        buf.next_obs.at[i].set(next_obs),
+        buf.done.at[i].set(jnp.asarray(done, jnp.float32)),
+        (i + 1) % capacity,
+        jnp.minimum(buf.size + 1, capacity),
+    )
+
+
+def buffer_sample(buf: Buffer, key, batch_size: int):
+    """``batch_size`` rows drawn uniformly with replacement from the ``size`` filled ones:
+    ``(obs, action, reward, next_obs, done)``."""
+    idx = jax.random.randint(key, (batch_size,), 0, jnp.maximum(buf.size, 1))
+    return buf.obs[idx], buf.action[idx], buf.reward[idx], buf.next_obs[idx], buf.done[idx]

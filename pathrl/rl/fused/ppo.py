@@ -1,0 +1,290 @@
+"""PPO for the fused loop: SB3's PPO at the PPS paper's settings (SB2 PPO2), in one ``lax.scan``.
+
+PPO (Schulman et al., 2017, "Proximal Policy Optimization Algorithms", Eqs. 7 and 9): the clipped
+surrogate ``-E[min(r A, clip(r, 1 - eps, 1 + eps) A)]`` with ``r = pi(a|s) / pi_old(a|s)``, plus
+``vf_coef`` times the critic's squared error and minus ``ent_coef`` times the entropy; advantages
+by GAE (Schulman et al., 2016, "High-Dimensional Continuous Control Using Generalized Advantage
+Estimation", Eq. 16; :mod:`pathrl.rl.advantages` teaches it). The settings are
+``PRESETS["sb2"]["ppo"]`` of :mod:`pathrl.rl.agents`, the code mirrors Stable-Baselines3:
+
+- ``common/on_policy_algorithm.py`` ``collect_rollouts``: a Gaussian sample is the action; the env
+  gets it clipped to [-1, 1] (:func:`pathrl.rl.fused.env.dynamics` clips) and the buffer keeps it
+  unclipped, with ``V(s)`` and its log-probability; at a time-limit truncation
+  ``reward += gamma * V(terminal_obs)`` (:meth:`PPO.stored_reward`);
+- ``common/buffers.py`` ``RolloutBuffer.compute_returns_and_advantage`` (:func:`gae`) and ``get``
+  (a fresh permutation each epoch, cut into ``n_steps / batch_size`` minibatches);
+- ``ppo/ppo.py`` ``PPO.train`` (:meth:`PPO.loss`): advantages normalised per minibatch with
+  torch's unbiased std, the value clipped around its old value, one Adam step per minibatch over
+  all parameters after ``clip_grad_norm_``;
+- ``common/policies.py`` ``ActorCriticPolicy``: separate pi and vf MLPs, ``ortho_init`` gains
+  (sqrt 2 hidden, 0.01 action mean, 1 value), a state-independent ``log_std``, Adam with
+  ``eps=1e-5``.
+
+With ``timeout_as_terminal`` the truncation is a terminal end, no bootstrap, as SB2's PPO2 saw it
+(``ppo2.py`` ``Runner``: ``nextnonterminal = 1 - done``; :class:`pathrl.rl.agents.TimeoutAsTerminal`).
+In both cases the advantage sum stops at the episode end, as in SB3. Checked once by hand (not in
+the tests): SB3's ``PPO.train`` given this module's weights, rollout and permutations ends one
+update within 1.5e-7 of :meth:`PPO.update` (the weights moved by about 1e-3).
+
+Step order (:mod:`pathrl.rl.fused.loop`): when the rollout holds ``n_steps`` transitions, GAE with
+``V`` of the current observation and the update run first (``lax.cond``), then act, step, store.
+
+Differences from SB3:
+
+- Random numbers: JAX's threefry streams, not torch's and NumPy's, so a seed does not give SB3's
+  run: other initial weights (orthogonal from the same distribution), action noise and minibatch
+  permutations (``jax.random.permutation``, not ``np.random.permutation``).
+- The env state is float32 (:mod:`pathrl.rl.fused.env`; SB3's gymnasium env keeps float64).
+- Run length: SB3's ``learn`` always completes a rollout, so 100,000 steps are 782 rollouts
+  (100,096 env steps, the last one trained on after the run); here the run stops at ``steps``
+  (781 updates). Evaluations at episode ends see the same number of updates in both.
+- ``n_steps`` must be a multiple of ``batch_size`` (SB3 makes a short last minibatch); constant
+  learning rate and clip ranges only, no ``target_kl``, no gSDE, one env.
+
+Where SB2's PPO2 differs from SB3 (kept as SB3, as the SB3 backend runs it): PPO2's value loss
+is ``0.5 * mean(max(unclipped, clipped))`` and its advantage std is NumPy's (ddof 0).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import optax
+
+from pathrl.rl.fused import env as fenv
+from pathrl.rl.fused.nets import adam_step, mlp, mlp_init, orthogonal_init, torch_adam
+
+_ACTIVATIONS = {"tanh": jax.nn.tanh, "relu": jax.nn.relu}
+_TORCH_ACTIVATIONS = {"Tanh": "tanh", "ReLU": "relu"}  # torch.nn class name -> ours
+_LOG_2PI = math.log(2.0 * math.pi)
+
+
+class Rollout(NamedTuple):
+    """SB3's ``RolloutBuffer`` of ``n_steps`` rows: ``obs``, ``action`` (unclipped), ``reward``
+    (with the time-limit bootstrap, :meth:`PPO.stored_reward`), ``done`` (the episode ended at
+    this step), ``value`` ``V(obs)`` and ``log_prob`` of the action when it was taken."""
+
+    obs: jax.Array
+    action: jax.Array
+    reward: jax.Array
+    done: jax.Array
+    value: jax.Array
+    log_prob: jax.Array
+
+
+class Carry(NamedTuple):
+    params: dict  # {"pi": mlp, "vf": mlp, "log_std": (1,)}
+    opt_state: optax.OptState
+    env: fenv.EnvState
+    rollout: Rollout
+    pos: jax.Array  # transitions in the rollout
+    n_updates: jax.Array  # updates (rollouts trained on) so far
+    key: jax.Array
+
+
+def gae(reward, value, done, last_value, gamma: float, lam: float):
+    """SB3's ``compute_returns_and_advantage``: ``(advantages, returns)`` of one rollout, with
+    ``delta_t = r_t + gamma (1 - done_t) V_{t+1} - V_t`` (``V_T = last_value``) and
+    ``A_t = delta_t + gamma lam (1 - done_t) A_{t+1}``; ``returns = A + V``."""
+    nonterminal = 1.0 - done
+    next_value = jnp.append(value[1:], last_value)
+    delta = reward + gamma * next_value * nonterminal - value
+
+    def back(acc, x):
+        acc = x[0] + gamma * lam * x[1] * acc
+        return acc, acc
+
+    _, adv = jax.lax.scan(back, jnp.zeros((), value.dtype), (delta, nonterminal), reverse=True)
+    return adv, adv + value
+
+
+def _log_prob(mean, log_std, action):
+    """Log-density of a diagonal Gaussian, summed over action dims (SB3's ``DiagGaussianDistribution``)."""
+    z = (action - mean) * jnp.exp(-log_std)
+    return jnp.sum(-0.5 * z**2 - log_std - 0.5 * _LOG_2PI, axis=-1)
+
+
+def _clip_grad_norm(grads, max_norm: float):
+    """``torch.nn.utils.clip_grad_norm_``: scale by ``min(1, max_norm / (global norm + 1e-6))``."""
+    coef = jnp.minimum(1.0, max_norm / (optax.tree.norm(grads) + 1e-6))
+    return jax.tree.map(lambda g: g * coef, grads)
+
+
+@dataclass(frozen=True)
+class PPO:
+    """SB3's PPO with the ``"sb2"`` preset; the defaults are ``PRESETS["sb2"]["ppo"]``."""
+
+    exploring_starts: bool = False  # PPS paper Section 3: start uniform over the box (default (0, 0))
+    timeout_as_terminal: bool = False  # exploration.py SB2_JOB_SETTINGS["ppo"]: SB2's done at a time limit
+    gamma: float = 0.99  # ppo2.py: gamma=0.99
+    n_steps: int = 128  # ppo2.py: n_steps=128 (one env)
+    batch_size: int = 32  # ppo2.py: nminibatches=4 -> 128 / 4
+    n_epochs: int = 4  # ppo2.py: noptepochs=4
+    learning_rate: float = 2.5e-4  # ppo2.py: learning_rate=2.5e-4
+    ent_coef: float = 0.01  # ppo2.py: ent_coef=0.01
+    vf_coef: float = 0.5  # ppo2.py: vf_coef=0.5
+    max_grad_norm: float = 0.5  # ppo2.py: max_grad_norm=0.5
+    gae_lambda: float = 0.95  # ppo2.py: lam=0.95
+    clip_range: float = 0.2  # ppo2.py: cliprange=0.2
+    clip_range_vf: float | None = 0.2  # ppo2.py: cliprange_vf=None -> cliprange; None: no clipping
+    normalize_advantage: bool = True  # ppo2.py: advantages normalised per minibatch
+    pi_arch: tuple[int, ...] = (64, 64)  # common/policies.py FeedForwardPolicy: layers=[64, 64]
+    vf_arch: tuple[int, ...] = (64, 64)  # common/policies.py: net_arch=[dict(vf=layers, pi=layers)]
+    activation: str = "tanh"  # common/policies.py: act_fun=tf.tanh
+    log_std_init: float = 0.0  # common/distributions.py DiagGaussian: log-std initialised at 0
+
+    name = "ppo"
+
+    def __post_init__(self):
+        if self.activation not in _ACTIVATIONS:
+            raise ValueError(f"activation must be one of {sorted(_ACTIVATIONS)}, got {self.activation!r}")
+        if self.batch_size < 1 or self.n_steps % self.batch_size:
+            raise ValueError(f"batch_size must divide n_steps={self.n_steps}, got {self.batch_size}")
+
+    # -- SB3 constructor kwargs ---------------------------------------------------------------
+
+    _SCALARS = ("gamma", "n_steps", "batch_size", "n_epochs", "learning_rate", "ent_coef", "vf_coef",
+                "max_grad_norm", "gae_lambda", "clip_range", "clip_range_vf", "normalize_advantage")
+
+    @classmethod
+    def from_preset(cls, kwargs: dict, exploring_starts: bool = False, timeout_as_terminal: bool = False) -> PPO:
+        """The dataclass of SB3 ``PPO(**kwargs)``; a key or value it cannot express raises ``ValueError``."""
+        fields = {}
+        for k, v in kwargs.items():
+            if k == "policy_kwargs":
+                fields.update(cls._policy_fields(v or {}))
+            elif k not in cls._SCALARS:
+                raise ValueError(f"PPO.from_preset: unknown key {k!r}; allowed: {', '.join(cls._SCALARS)}, policy_kwargs")
+            elif callable(v):
+                raise ValueError(f"PPO.from_preset: {k} must be a constant (schedules are not supported)")
+            else:
+                fields[k] = v
+        return cls(exploring_starts=exploring_starts, timeout_as_terminal=timeout_as_terminal, **fields)
+
+    @staticmethod
+    def _policy_fields(pk: dict) -> dict:
+        fields = {}
+        for k, v in pk.items():
+            if k == "net_arch" and isinstance(v, dict) and set(v) == {"pi", "vf"}:
+                fields["pi_arch"], fields["vf_arch"] = tuple(v["pi"]), tuple(v["vf"])
+            elif k == "activation_fn" and getattr(v, "__name__", None) in _TORCH_ACTIVATIONS:
+                fields["activation"] = _TORCH_ACTIVATIONS[v.__name__]
+            elif k == "ortho_init" and v is True:
+                pass
+            elif k == "log_std_init":
+                fields["log_std_init"] = float(v)
+            else:
+                raise ValueError(f"PPO.from_preset: policy_kwargs {k}={v!r} not supported; allowed: net_arch=dict(pi=[..], "
+                                 "vf=[..]), activation_fn=nn.Tanh or nn.ReLU, ortho_init=True, log_std_init")
+        return fields
+
+    def to_preset(self) -> dict:
+        """The SB3 ``PPO`` kwargs of these settings (inverse of :meth:`from_preset`)."""
+        import torch.nn as nn
+
+        kw = {k: getattr(self, k) for k in self._SCALARS}
+        kw["policy_kwargs"] = dict(net_arch=dict(pi=list(self.pi_arch), vf=list(self.vf_arch)),
+                                   activation_fn={"tanh": nn.Tanh, "relu": nn.ReLU}[self.activation],
+                                   ortho_init=True, log_std_init=self.log_std_init)
+        return kw
+
+    # -- networks -----------------------------------------------------------------------------
+
+    def mean(self, params, obs):
+        """The Gaussian's mean (the deterministic action), before the env's clip."""
+        return mlp(params["pi"], obs, _ACTIVATIONS[self.activation])
+
+    def value(self, params, obs):
+        return mlp(params["vf"], obs, _ACTIVATIONS[self.activation])[..., 0]
+
+    def _optimizer(self):
+        return torch_adam(self.learning_rate, eps=1e-5)  # ActorCriticPolicy: Adam eps=1e-5
+
+    def init(self, key) -> Carry:
+        k_pi, k_vf, k_env, key = jax.random.split(key, 4)
+        hidden = orthogonal_init(math.sqrt(2))
+        params = {
+            "pi": mlp_init(k_pi, (fenv.OBS_DIM, *self.pi_arch, fenv.ACT_DIM), hidden, orthogonal_init(0.01)),
+            "vf": mlp_init(k_vf, (fenv.OBS_DIM, *self.vf_arch, 1), hidden, orthogonal_init(1.0)),
+            "log_std": jnp.full((fenv.ACT_DIM,), self.log_std_init, jnp.float32),
+        }
+        n, z = self.n_steps, jnp.zeros
+        rollout = Rollout(z((n, fenv.OBS_DIM)), z((n, fenv.ACT_DIM)), z(n), z(n), z(n), z(n))
+        return Carry(params, self._optimizer().init(params), fenv.reset(k_env, self.exploring_starts), rollout,
+                     jnp.zeros((), jnp.int32), jnp.zeros((), jnp.int32), key)
+
+    def act(self, carry: Carry, obs):
+        return self.mean(carry.params, obs)
+
+    # -- the update ---------------------------------------------------------------------------
+
+    def loss(self, params, obs, action, old_log_prob, old_value, advantage, returns):
+        """SB3's ``PPO.train`` loss on one minibatch: ``(loss, (policy_loss, value_loss, entropy_loss))``."""
+        log_std = params["log_std"]
+        log_prob = _log_prob(self.mean(params, obs), log_std, action)
+        values = self.value(params, obs)
+        if self.normalize_advantage and advantage.shape[0] > 1:
+            advantage = (advantage - advantage.mean()) / (advantage.std(ddof=1) + 1e-8)  # torch's std
+        ratio = jnp.exp(log_prob - old_log_prob)
+        clipped = jnp.clip(ratio, 1.0 - self.clip_range, 1.0 + self.clip_range)
+        policy_loss = -jnp.mean(jnp.minimum(advantage * ratio, advantage * clipped))
+        if self.clip_range_vf is not None:
+            values = old_value + jnp.clip(values - old_value, -self.clip_range_vf, self.clip_range_vf)
+        value_loss = jnp.mean((returns - values) ** 2)
+        entropy_loss = -jnp.sum(0.5 + 0.5 * _LOG_2PI + log_std)  # -mean of a state-independent entropy
+        loss = policy_loss + self.ent_coef * entropy_loss + self.vf_coef * value_loss
+        return loss, (policy_loss, value_loss, entropy_loss)
+
+    def update(self, params, opt_state, rollout: Rollout, last_value, key):
+        """GAE, then ``n_epochs`` passes over shuffled minibatches, one Adam step each."""
+        adv, ret = gae(rollout.reward, rollout.value, rollout.done, last_value, self.gamma, self.gae_lambda)
+        data = (rollout.obs, rollout.action, rollout.log_prob, rollout.value, adv, ret)
+        tx, grad = self._optimizer(), jax.grad(lambda p, b: self.loss(p, *b)[0])
+
+        def minibatch(c, idx):
+            params, opt_state = c
+            g = _clip_grad_norm(grad(params, jax.tree.map(lambda x: x[idx], data)), self.max_grad_norm)
+            return adam_step(tx, g, opt_state, params), None
+
+        def epoch(c, k):
+            perm = jax.random.permutation(k, self.n_steps).reshape(-1, self.batch_size)
+            return jax.lax.scan(minibatch, c, perm)[0], None
+
+        (params, opt_state), _ = jax.lax.scan(epoch, (params, opt_state), jax.random.split(key, self.n_epochs))
+        return params, opt_state
+
+    # -- one env step -------------------------------------------------------------------------
+
+    def stored_reward(self, reward, truncated, next_value):
+        """The reward the rollout keeps: SB3 adds ``gamma * V(terminal obs)`` at a truncation;
+        with ``timeout_as_terminal`` (SB2) the truncation is terminal and nothing is added."""
+        if self.timeout_as_terminal:
+            return reward
+        return reward + self.gamma * jnp.where(truncated, next_value, 0.0)
+
+    def step(self, carry: Carry):
+        key, k_update, k_act, k_env = jax.random.split(carry.key, 4)
+        full = carry.pos >= self.n_steps
+
+        def train(c):
+            params, opt_state = self.update(c.params, c.opt_state, c.rollout, self.value(c.params, c.env.xv), k_update)
+            return params, opt_state, c.n_updates + 1
+
+        params, opt_state, n_updates = jax.lax.cond(
+            full, train, lambda c: (c.params, c.opt_state, c.n_updates), carry)
+        pos = jnp.where(full, 0, carry.pos)
+
+        obs, log_std = carry.env.xv, params["log_std"]
+        mean = self.mean(params, obs)
+        action = mean + jnp.exp(log_std) * jax.random.normal(k_act, mean.shape)
+        env, tr = fenv.step(carry.env, action, k_env, self.exploring_starts)
+        value, next_value = self.value(params, jnp.stack([obs, tr.next_obs]))
+        row = (obs, action, self.stored_reward(tr.reward, tr.truncated, next_value),
+               tr.truncated.astype(jnp.float32),  # never terminated (env.py): done = truncated
+               value, _log_prob(mean, log_std, action))
+        rollout = Rollout(*(buf.at[pos].set(x) for buf, x in zip(carry.rollout, row)))
+        return Carry(params, opt_state, env, rollout, pos + 1, n_updates, key), tr
