@@ -144,6 +144,31 @@ def test_a_notebook_that_loops_forever(tmp_path):
     assert any("limit and was stopped" in m for m in report.messages)
 
 
+def test_after_an_interrupted_cell_the_next_cells_keep_their_output(tmp_path):
+    # nbclient leaves a timed-out cell's IOPub reader running, and it took the next cells' messages:
+    # their output (a probe's records) was lost and each waited out the IOPub timeout. This failed
+    # the loop test above on most runs with ipykernel 7.4, until the session reconnected.
+    import os
+
+    from pathrl.grading.runner import Session
+
+    cells = ["while True:\n    pass"] + [f"print({k})" for k in range(3)]
+    path = tmp_path / "nb.ipynb"
+    nbformat.write(nbformat.v4.new_notebook(cells=[nbformat.v4.new_code_cell(c) for c in cells]), path)
+    job = {"notebook": str(path), "budget": 60.0, "workdir": str(tmp_path), "env": dict(os.environ), "cell_timeout": 5.0}
+    session = Session(job, emit=lambda rec: None)
+    assert session.start()
+    try:
+        rec = session.run(0, 1.0)
+        assert rec["status"] == "timeout"
+        assert session.recover(rec, []) and session.interrupted
+        outputs = [session.run(k, 5.0) for k in (1, 2, 3)]
+    finally:
+        session.stop()
+    assert [r["status"] for r in outputs] == ["ok"] * 3
+    assert [r["output_bytes"] for r in outputs] == [2, 2, 2]  # "0\n", "1\n", "2\n"
+
+
 def test_a_notebook_that_kills_its_kernel(tmp_path):
     def edit(nb):
         nb.cells.insert(2, nbformat.v4.new_code_cell("import os\nos._exit(1)"))

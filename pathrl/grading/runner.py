@@ -219,9 +219,27 @@ class Session:
             return False
         try:
             run_sync(self.client.km.interrupt_kernel)()
+            self.reconnect()
         except Exception:
             return False
         return self.run(self.ping_index, INTERRUPT_SECONDS)["status"] == "ok"
+
+    def reconnect(self) -> None:
+        """New channels to the same kernel, after a cell that timed out.
+
+        nbclient (0.11, with jupyter_client 8.10) leaves the timed-out cell's IOPub reader alive:
+        its cancellation is not delivered before the next cell starts, and it goes on taking
+        messages off the channel, dropping those of later cells. Each later cell then waits out
+        ``iopub_timeout`` and loses its output, a probe its records: a correct answer graded as a
+        timeout. Sockets of their own leave that reader nothing to read. Raises (the caller then
+        restarts the kernel) when the kernel does not answer within :data:`INTERRUPT_SECONDS`."""
+        self.client.kc.stop_channels()
+        startup = self.client.startup_timeout
+        self.client.startup_timeout = int(INTERRUPT_SECONDS)
+        try:
+            self.client.start_new_kernel_client()
+        finally:
+            self.client.startup_timeout = startup
 
     def recover(self, rec: dict, good: list[int]) -> bool:
         """A kernel that can run cells again after ``rec`` (a timeout or a death); False, without a
