@@ -54,6 +54,8 @@ def _reproduce(args) -> int:
     if args.ablation is not None:
         if args.experiment != "exploration" and args.steps is not None:
             return _fail("reproduce", "--steps is not an option of --ablation (its budget is the paper's)")
+    if args.first_seed and (args.experiment != "exploration" or args.ablation is None):
+        return _fail("reproduce", "--first-seed is an option of exploration --ablation")
     if args.controls is not None:
         if args.experiment != "exploration" or args.ablation is None:
             return _fail("reproduce", "--controls is an option of exploration --ablation")
@@ -67,7 +69,8 @@ def _reproduce(args) -> int:
         from pathrl.experiments.exploration_ablations import reproduce_ablation
 
         reproduce_ablation(args.ablation, seeds=args.seeds, steps=args.steps, jobs=args.jobs, quick=args.quick,
-                           out=args.out, report_only=args.report_only, controls=args.controls)
+                           out=args.out, report_only=args.report_only, controls=args.controls,
+                           first_seed=args.first_seed)
     elif args.experiment == "exploration":
         from pathrl.experiments.exploration import EXTENSIONS, METHODS, reproduce
 
@@ -124,15 +127,25 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: {message} (see {self.prog} --help)\n")
 
 
-def _count(text: str) -> int:
-    """A positive integer argument (``--seeds``, ``--steps``, ``--jobs``)."""
+def _integer(text: str, low: int) -> int:
+    kind = "a positive integer" if low == 1 else f"an integer >= {low}"
     try:
         value = int(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"must be a positive integer, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be a positive integer, got {value}")
+        raise argparse.ArgumentTypeError(f"must be {kind}, got {text!r}") from None
+    if value < low:
+        raise argparse.ArgumentTypeError(f"must be {kind}, got {value}")
     return value
+
+
+def _count(text: str) -> int:
+    """A positive integer argument (``--seeds``, ``--steps``, ``--jobs``)."""
+    return _integer(text, 1)
+
+
+def _index(text: str) -> int:
+    """A non-negative integer argument (``--first-seed``)."""
+    return _integer(text, 0)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -162,10 +175,13 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--ablation", default=None,
                    choices=["exit_trap", "figure3", "rotation", "curriculum",
                             "pps_budget", "ddpg_obs_clip", "timeout_terminal", "net_size", "batch_size", "pps_horizon30",
-                            "sac_init"],
+                            "sac_init", "pps_ft_bootstrap"],
                    help="run one named ablation into <results>/<experiment>/ablations/NAME (path-following: exit_trap, "
                         "figure3, rotation, curriculum; exploration: pps_budget, ddpg_obs_clip, timeout_terminal, "
-                        "net_size, batch_size, pps_horizon30, sac_init, 5 seeds by default)")
+                        "net_size, batch_size, pps_horizon30, sac_init, pps_ft_bootstrap, 5 seeds by default)")
+    r.add_argument("--first-seed", type=_index, default=0, metavar="K",
+                   help="exploration --ablation: seeds K, K+1, ... (default 0); a test on seeds that chose none of "
+                        "its settings")
     r.add_argument("--controls", default=None, metavar="DIR",
                    help="exploration --ablation: the folder of the reproduction's runs to use as controls "
                         "(default: <results>/exploration); a control not there runs into --out")

@@ -661,6 +661,26 @@ def test_pps_budget_run_scores_each_budget_and_the_rule():
         run_pps_budget(0, 300, budgets=(105,), every=10)
 
 
+def test_the_budget_report_keeps_held_out_seeds_apart_from_those_the_budget_was_chosen_on():
+    from pathrl.experiments.exploration_ablation_report import _budget_groups, _budget_rows
+
+    def run(seed, score):
+        sc = {"score": score, "n_g2": 0, "reaches_g2": score > 90, "q_s0": 1.0, "mc_return": 2.0}
+        return {"seed": seed, "scores": {"300000": sc}, "rule_score": sc, "rule_step": 1000}
+
+    runs = [run(s, 100.0 + s) for s in range(4)]
+    sac = [{"seed": s, "score": 50.0} for s in range(4)]
+    (title, g_runs, g_sac), = _budget_groups(runs[:2], sac[:2], range(2))  # every seed chose: one table
+    assert title == "All seeds" and len(g_runs) == 2
+    groups = _budget_groups(runs, sac, range(2))
+    assert [[r["seed"] for r in g] for _, g, _ in groups] == [[0, 1, 2, 3], [0, 1], [2, 3]]
+    assert [[c["seed"] for c in g] for _, _, g in groups] == [[0, 1, 2, 3], [0, 1], [2, 3]]
+    assert "Held-out seeds (2: 2-3)" in groups[2][0]
+    held = _budget_rows(groups[2][1], groups[2][2])
+    assert held[0]["budget"] == 300000 and held[0]["median"] == pytest.approx(102.5) and held[0]["g2"] == 2
+    assert held[0]["vs_sac"] == pytest.approx(52.5)
+
+
 def test_trajectory_optimal_return_is_achievable_and_beats_the_dp_policy():
     """The ceiling's solver on a shorter episode: its return is the env's for its forces, and at
     least what the DP policy earns through the env (the full 100-step value, 115.42 from three

@@ -331,9 +331,11 @@ def run_pps(
     overrides: dict | None = None,
     backend: str | None = None,
     timeout_as_terminal: bool = False,
+    gradient_steps: int | None = None,
 ) -> dict:
     """One PPS run: an LQR-RRT of ``steps`` transitions, SAC trained on all of them offline for as
-    many gradient steps as online SAC makes in ``steps``, evaluated at checkpoints.
+    many gradient steps as online SAC makes in ``steps`` (or ``gradient_steps``), evaluated at
+    checkpoints.
 
     With ``finetune_steps > 0`` ("PPS + fine-tuning") the agent then trains online for that many
     steps and is evaluated as the online methods are, after its last training episodes.
@@ -357,7 +359,8 @@ def run_pps(
     model = make_pps_agent(len(dataset), seed=seed, preset=preset, extra_buffer=finetune_steps,
                            backend=check_backend(backend, "sac", steps), **_agent_overrides(overrides))
     fill_replay_buffer(model, dataset)
-    n_grad = pps_gradient_steps(steps, preset)
+    n_grad = pps_gradient_steps(steps, preset) if gradient_steps is None else check_int(
+        "gradient_steps", gradient_steps, low=EPISODE_STEPS)
     eval_env = _eval_env()
     evaluations: list[dict] = []
     # the checkpoints sit where online SAC's evaluation episodes would: eval_spacing episodes

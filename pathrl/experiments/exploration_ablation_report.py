@@ -142,10 +142,61 @@ def _plot_returns(rows, path, title):
     plt.close(fig)
 
 
-def write_ablation(ablation, pairs, out, steps: int, n_seeds: int, command: str, controls: str) -> dict:
+def _leads(ablation, pairs, control_dirs) -> list[dict]:
+    """``ablation.extra["leads"]``: for each ``(variant key, other)`` the difference of medians of the
+    variant's runs and ``other``'s over the same seeds, with its 95% interval and its verdict.
+    ``other`` is a variant key of the ablation, or a method ``(algo, exploring starts)`` of the
+    reproduction, read from ``control_dirs`` at the variant's env steps."""
+    from pathrl.experiments.exploration import job_name
+    from pathrl.experiments.runner import load_result
+
+    def runs_of(key):
+        return {s: r for v, s, r, _ in pairs if v.key == key and r is not None}
+
+    rows = []
+    for key, other in ablation.extra.get("leads", ()):
+        mine = runs_of(key)
+        if isinstance(other, str):
+            theirs, label = runs_of(other), next(v.label for v in ablation.variants if v.key == other)
+        else:
+            steps = {r["steps"] for r in mine.values()}
+            theirs = {}
+            for s in mine:
+                found = [load_result(Path(d), job_name(other[0], other[1], s)) for d in control_dirs]
+                found = [r for r in found if r is not None and r.get("steps") in steps]
+                if found:
+                    theirs[s] = found[0]
+            label = method_label(*other)
+        a = [float(mine[s]["score"]) for s in sorted(mine)]
+        b = [float(theirs[s]["score"]) for s in sorted(theirs)]
+        d, lo, hi = _interval(a, b)
+        rows.append({"variant": next(v.label for v in ablation.variants if v.key == key), "over": label,
+                     "runs": len(a), "other_runs": len(b),
+                     "median": float(np.median(a)) if a else None, "other_median": float(np.median(b)) if b else None,
+                     "difference": d, "low": lo, "high": hi,
+                     "verdict": claim_verdict(d, lo, hi) if d is not None else "not measured"})
+    return rows
+
+
+def _leads_table(leads) -> list[str]:
+    if not leads:
+        return []
+    lines = ["", "**Leads** (difference of medians over the same seeds, 95% bootstrap interval):", "",
+             "| variant | over | runs (its) | median (its) | lead [95% interval] | verdict |", "|---|---|---|---|---|---|"]
+    for r in leads:
+        med = "-" if r["median"] is None else f"{r['median']:.1f}"
+        other = "-" if r["other_median"] is None else f"{r['other_median']:.1f}"
+        lines.append(f"| {r['variant']} | {r['over']} | {r['runs']} ({r['other_runs']}) | {med} ({other}) "
+                     f"| {_fmt_interval(r['difference'], r['low'], r['high'])} | {r['verdict']} |")
+    return lines
+
+
+def write_ablation(ablation, pairs, out, steps: int, n_seeds: int, command: str, controls: str,
+                   control_dirs=()) -> dict:
     """Write ``README.md``, ``table.csv``, the figure(s) and ``summary.json`` of ``ablation`` into
     ``out`` from ``pairs``: ``(variant, seed, result or None, control result or None)``; ``controls``
-    names the folder the controls were looked for in (the README says it)."""
+    names the folder the controls were looked for in (the README says it), ``control_dirs`` the
+    folders a lead's reproduction runs are read from (:func:`_leads`)."""
     out = Path(out)
     if ablation.name == "pps_budget":
         return _write_budget(ablation, pairs, out, steps, n_seeds, command, controls)
@@ -180,9 +231,18 @@ def write_ablation(ablation, pairs, out, steps: int, n_seeds: int, command: str,
                      f"{r['control']} ({_fmt_interval(r['difference'], r['low'], r['high'])}): "
                      + ("settled, the interval excludes 0." if r["settled"] else "not settled, the interval includes 0."))
     found += _es_claims({tuple(v.control): r for v, r in zip(ablation.variants, rows)})
+    leads = _leads(ablation, pairs, control_dirs)
+    for r in leads:
+        reach = "" if r["median"] is None else (
+            f" Its median, {r['median']:.1f}, {'reaches' if r['median'] >= TARGET_MEDIAN else 'is below'} the target of "
+            f"{TARGET_MEDIAN:g}.")
+        found.append(f"- {r['variant']} over {r['over']}: {r['verdict']} "
+                     f"({_fmt_interval(r['difference'], r['low'], r['high'])}).{reach}")
+    lines += _leads_table(leads)
     text = _readme(ablation, command, steps, n_seeds, "\n".join(lines), "\n".join(found), ["returns.png"], controls)
     (out / "README.md").write_text(text)
-    summary = {"ablation": ablation.name, "steps": steps, "seeds": n_seeds, "rows": rows, "command": command}
+    summary = {"ablation": ablation.name, "steps": steps, "seeds": n_seeds, "rows": rows, "command": command,
+               "leads": leads}
     (out / "summary.json").write_text(json.dumps(summary, indent=1))
     return summary
 
@@ -217,10 +277,8 @@ Figures: {", ".join(f"`{f}`" for f in figures)}. CSV: `table.csv`. Per-run resul
 
 
 # ------------------------------------------------------------------------------- pps_budget
-def _write_budget(ablation, pairs, out, steps, n_seeds, command, controls: str) -> dict:
-    runs = [r for _, _, r, _ in pairs if r is not None]
-    controls_pps = [c for _, _, _, c in pairs if c is not None]
-    sac = _committed("sac", [s for _, s, _, _ in pairs], out, steps)
+def _budget_rows(runs, sac) -> list[dict]:
+    """One row per budget (and the rule's stop): PPS's scores at it, against ``sac``'s."""
     budgets = sorted({int(b) for r in runs for b in r["scores"]})
     rows = []
     for b in budgets + ["rule"]:
@@ -239,11 +297,10 @@ def _write_budget(ablation, pairs, out, steps, n_seeds, command, controls: str) 
             "vs_sac": d, "low": lo, "high": hi, "verdict": claim_verdict(d, lo, hi) if d is not None else "not measured",
             "scores": scores,
         })
-    _write_csv(out / "table.csv", rows, ["budget", "runs", "median", "min", "max", "g2", "q_s0_median", "mc_median",
-                                         "vs_sac", "low", "high", "verdict"])
-    _plot_budget(runs, out / "trace.png")
-    _plot_returns([{"control": f"budget {r['budget']}", "control_scores": r["scores"], "variant": "", "scores": []}
-                   for r in rows], out / "returns.png", "PPS's score at each gradient budget (one run per seed)")
+    return rows
+
+
+def _budget_table(rows, sac) -> list[str]:
     sac_median = float(np.median([c["score"] for c in sac])) if sac else None
     lines = [
         "| budget (gradient steps) | runs | median [min-max] | runs at G2 | Q(s0, pi(s0)), median | Monte-Carlo "
@@ -257,6 +314,39 @@ def _write_budget(ablation, pairs, out, steps, n_seeds, command, controls: str) 
         lines.append(f"| {r['budget']} | {r['runs']} | {r['median']:.1f} [{r['min']:.1f}-{r['max']:.1f}] "
                      f"| {r['g2']}/{r['runs']} | {q} | {mc} | {_fmt_interval(r['vs_sac'], r['low'], r['high'])} "
                      f"| {r['verdict']} |")
+    return lines
+
+
+def _budget_groups(runs, sac, selected_on) -> list[tuple[str, list, list]]:
+    """``(title, runs, SAC runs)``: all seeds, then, when some seeds lie outside ``selected_on``
+    (the seeds a budget was chosen on), those where the budget was chosen and the held-out rest."""
+    groups = [("All seeds", runs, sac)]
+    held = [r for r in runs if r["seed"] not in selected_on]
+    if held and len(held) < len(runs):
+        first, last = min(selected_on), max(selected_on)
+        groups.append((f"Seeds {first}-{last}, where the budget of 3e5 was chosen",
+                       [r for r in runs if r["seed"] in selected_on], [c for c in sac if c["seed"] in selected_on]))
+        groups.append((f"Held-out seeds ({len(held)}: {min(r['seed'] for r in held)}-{max(r['seed'] for r in held)}), "
+                       "the test of that choice", held, [c for c in sac if c["seed"] not in selected_on]))
+    return groups
+
+
+def _write_budget(ablation, pairs, out, steps, n_seeds, command, controls: str) -> dict:
+    selected_on = ablation.extra.get("selected_on", range(0))
+    runs = [r for _, _, r, _ in pairs if r is not None]
+    controls_pps = [c for _, _, _, c in pairs if c is not None]
+    sac = _committed("sac", [s for _, s, _, _ in pairs], out, steps)
+    groups = [(title, _budget_rows(g_runs, g_sac), g_sac) for title, g_runs, g_sac in _budget_groups(runs, sac, selected_on)]
+    rows = groups[0][1]
+    _write_csv(out / "table.csv", [dict(r, seeds=title) for title, g_rows, _ in groups for r in g_rows],
+               ["seeds", "budget", "runs", "median", "min", "max", "g2", "q_s0_median", "mc_median",
+                "vs_sac", "low", "high", "verdict"])
+    _plot_budget(runs, out / "trace.png")
+    _plot_returns([{"control": f"budget {r['budget']}", "control_scores": r["scores"], "variant": "", "scores": []}
+                   for r in rows], out / "returns.png", "PPS's score at each gradient budget (one run per seed)")
+    lines = []
+    for title, g_rows, g_sac in groups:
+        lines += ([f"**{title}.**", ""] if len(groups) > 1 else []) + _budget_table(g_rows, g_sac) + [""]
     found = []
     if controls_pps:
         backends = "/".join(sorted({c.get("backend", "sb3") for c in controls_pps}))
@@ -264,14 +354,17 @@ def _write_budget(ablation, pairs, out, steps, n_seeds, command, controls: str) 
         found.append(f"- The committed PPS runs of these seeds ({backends}, {steps_} gradient steps) score a median of "
                      f"{np.median([c['score'] for c in controls_pps]):.1f}; this run's budget of 1e5 is its own row "
                      "(the backend and the trace may differ from the committed runs in the last digits).")
-    for r in rows:
-        reach = " It reaches the target median of 105." if r["median"] >= TARGET_MEDIAN else ""
-        found.append(f"- Budget {r['budget']}: median {r['median']:.1f}, {r['g2']}/{r['runs']} runs at G2; "
-                     f"against SAC: {r['verdict']}.{reach}")
-    text = _readme(ablation, command, steps, n_seeds, "\n".join(lines), "\n".join(found), ["returns.png", "trace.png"],
-                   controls)
+    for title, g_rows, _ in groups:
+        for r in g_rows:
+            reach = " It reaches the target median of 105." if r["median"] >= TARGET_MEDIAN else ""
+            where = f"{title.split(',')[0].split(' (')[0]}, budget" if len(groups) > 1 else "Budget"
+            found.append(f"- {where} {r['budget']}: median {r['median']:.1f}, {r['g2']}/{r['runs']} runs at G2; "
+                         f"against SAC: {r['verdict']}.{reach}")
+    text = _readme(ablation, command, steps, n_seeds, "\n".join(lines).rstrip(), "\n".join(found),
+                   ["returns.png", "trace.png"], controls)
     (out / "README.md").write_text(text)
-    summary = {"ablation": ablation.name, "steps": steps, "seeds": n_seeds, "rows": rows, "command": command}
+    summary = {"ablation": ablation.name, "steps": steps, "seeds": n_seeds, "rows": rows, "command": command,
+               "groups": [{"seeds": title, "rows": g_rows} for title, g_rows, _ in groups]}
     (out / "summary.json").write_text(json.dumps(summary, indent=1))
     return summary
 

@@ -45,6 +45,17 @@ MC_STEPS = 1000
 
 
 @dataclass(frozen=True)
+class PerStep:
+    """A job argument given as a multiple of the ablation's env steps (``factor * steps``), so that a
+    variant's budgets shrink with quick mode's: ``PerStep(3)`` is 3e5 at the paper's 1e5 steps."""
+
+    factor: int
+
+    def of(self, steps: int) -> int:
+        return int(self.factor * steps)
+
+
+@dataclass(frozen=True)
 class Variant:
     """One changed run of an ablation: ``key`` (job name stem), ``label``, the job function and the
     keyword arguments it adds to (or changes in) its control's job, and ``control``, the
@@ -80,9 +91,11 @@ ABLATIONS: dict[str, Ablation] = {
             "scored (Figure 3's 10 evaluations, 1000 steps apart) at 1e5, 3e5 and 1e6 steps and where the budget rule "
             "stops (`pathrl.rl.pps.critic_settled_step`: Q(s0) changes < 1% over 1e4 steps, capped at 1e6); the "
             "critic's Q(s0, pi(s0)) traced against the Monte-Carlo discounted return of the policy from s0.",
-            "Figure 3: PPS below SAC at our budget of 99,900 gradient steps (56.8 against 74.5); is the critic "
-            "undertrained?",
+            "Figure 3: PPS at or below SAC at our budget of 99,900 gradient steps (as many as online SAC makes); is "
+            "the critic undertrained? The budget of 3e5 was chosen on seeds 0-10 (the one budget whose lead over SAC "
+            "excluded 0 there), so seeds from 11 on are its held-out test, reported apart.",
             (Variant("pps_budget", "PPS, budget sweep", ("pps", False), {}, "pathrl.experiments.exploration_ablations:run_pps_budget"),),
+            extra={"selected_on": range(11)},
         ),
         Ablation(
             "ddpg_obs_clip",
@@ -141,6 +154,25 @@ ABLATIONS: dict[str, Ablation] = {
             "Table 2's PPS cell (85.9% against 79.3%), and whether the horizon changes Figure 3's PPS.",
             (Variant("pps_h30", "PPS, steering horizon 30", ("pps", False), {"horizon": 30},
                      "pathrl.experiments.exploration:run_pps"),),
+        ),
+        Ablation(
+            "pps_ft_bootstrap",
+            "PPS + fine-tuning at the settings the ablations of seeds 0-10 support: 3e5 offline gradient steps "
+            "(`pps_budget`), then 1e5 online steps of fine-tuning that bootstrap through a time-limit end "
+            "(`timeout_terminal`: +36.2 for SAC + ES). Its control is the reproduction's PPS (1e5 tree transitions, "
+            "99,900 gradient steps); the one with the same env interaction (2e5 steps) is online SAC for 2e5 steps, "
+            "bootstrapped as well. Made for seeds 11 on (`--first-seed 11`), which chose none of its settings.",
+            "Issue 16, item 4: a PPS variant at a median of at least 105, with its lead over SAC + ES, SAC and "
+            "the control with the same env interaction.",
+            (
+                Variant("pps_ft_boot", "PPS (3e5) + fine-tuning, bootstrapped", ("pps", False),
+                        {"gradient_steps": PerStep(3), "finetune_steps": PerStep(1), "timeout_as_terminal": False,
+                         "method": "pps_ft"}, "pathrl.experiments.exploration:run_pps"),
+                Variant("sac_2x_boot", "SAC, 2e5 steps, bootstrapped", ("sac", False),
+                        {"steps": PerStep(2), "timeout_as_terminal": False}),
+            ),
+            extra={"leads": (("pps_ft_boot", "sac_2x_boot"), ("pps_ft_boot", ("sac", True)),
+                             ("pps_ft_boot", ("sac", False)))},
         ),
         Ablation(
             "sac_init",
@@ -296,8 +328,9 @@ def ablation_jobs(name: str, seeds, steps: int, control_dirs=()) -> list[tuple[V
                     kw.update(budgets=[10 * steps // 100, 20 * steps // 100, 40 * steps // 100], every=steps // 100,
                               mc_every=5 * steps // 100)
             else:
-                kw = {**control.kwargs, **v.change}
-                kw.pop("method", None)
+                kw = {**control.kwargs, **{k: x.of(steps) if isinstance(x, PerStep) else x for k, x in v.change.items()}}
+                if "method" not in v.change:
+                    kw.pop("method", None)
             out.append((v, Job(f"{v.key}-s{seed:02d}", v.fn, kw), control))
     return out
 
@@ -311,10 +344,11 @@ def _find_control(job: Job, dirs: list[Path]) -> dict | None:
 
 
 def reproduce_ablation(name: str, seeds=None, steps=None, jobs=None, quick=False, out=None, controls=None,
-                       progress=True, report_only=False) -> dict:
+                       progress=True, report_only=False, first_seed: int = 0) -> dict:
     """Run (or resume) ablation ``name`` and write its table and figure into ``out`` (default
     ``results/exploration/ablations/<name>``; quick: ``results/exploration-quick/ablations/<name>``).
-    ``seeds`` defaults to 5 (quick: 1), ``steps`` to the reproduction's 1e5 (quick: 1000).
+    ``seeds`` defaults to 5 (quick: 1), from ``first_seed`` on (a test on seeds that chose nothing),
+    ``steps`` to the reproduction's 1e5 (quick: 1000).
     Controls come from ``controls`` (default ``results/exploration``; never in quick mode) when
     a run with exactly the control's job arguments is there, else they run into ``out`` too.
     Returns the summary written to ``summary.json``."""
@@ -324,11 +358,12 @@ def reproduce_ablation(name: str, seeds=None, steps=None, jobs=None, quick=False
     n_seeds = check_int("seeds", seeds, low=1) if seeds is not None else (1 if quick else 5)
     steps = check_int("steps", steps, low=EPISODE_STEPS) if steps is not None else (1000 if quick else 100_000)
     n_jobs = 1 if jobs is None else check_int("jobs", jobs, low=1)
+    first_seed = check_int("first_seed", first_seed, low=0)
     base = Path("results/exploration-quick" if quick else "results/exploration")
     out = Path(out) if out is not None else base / "ablations" / name
     out.mkdir(parents=True, exist_ok=True)
     control_dirs = [out] + ([] if quick else [Path(controls) if controls is not None else Path("results/exploration")])
-    triples = ablation_jobs(name, range(n_seeds), steps, control_dirs)
+    triples = ablation_jobs(name, range(first_seed, first_seed + n_seeds), steps, control_dirs)
     to_run = [job for _, job, _ in triples]
     for _, _, control in triples:
         if _find_control(control, control_dirs) is None and control.name not in {j.name for j in to_run}:
@@ -344,13 +379,14 @@ def reproduce_ablation(name: str, seeds=None, steps=None, jobs=None, quick=False
 
     shown = None if quick else str(relative_to_cwd(control_dirs[-1]))
     return write_ablation(ABLATIONS[name], pairs, out, steps=steps, n_seeds=n_seeds, command=_command(
-        name, n_seeds, steps, n_jobs, quick, out, None if controls is None else shown),
-        controls=shown or str(relative_to_cwd(out)))
+        name, n_seeds, steps, n_jobs, quick, out, None if controls is None else shown, first_seed),
+        controls=shown or str(relative_to_cwd(out)), control_dirs=control_dirs)
 
 
-def _command(name, n_seeds, steps, n_jobs, quick, out, controls=None) -> str:
+def _command(name, n_seeds, steps, n_jobs, quick, out, controls=None, first_seed=0) -> str:
     import shlex
 
-    parts = ["pathrl", "reproduce", "exploration", "--ablation", name, "--seeds", str(n_seeds), "--steps", str(steps),
-             "--jobs", str(n_jobs)] + (["--quick"] if quick else []) + ["--out", str(relative_to_cwd(out))]
+    parts = ["pathrl", "reproduce", "exploration", "--ablation", name, "--seeds", str(n_seeds)]
+    parts += (["--first-seed", str(first_seed)] if first_seed else []) + ["--steps", str(steps), "--jobs", str(n_jobs)]
+    parts += (["--quick"] if quick else []) + ["--out", str(relative_to_cwd(out))]
     return shlex.join(parts + (["--controls", controls] if controls is not None else []))
