@@ -133,8 +133,10 @@ def _grade(path: Path, **limits):
 
 def test_a_notebook_that_loops_forever(tmp_path):
     def edit(nb):
-        # q1's function ignores the probe's alarm and spins; q2's cell is followed by a cell that spins
-        _inject(nb, "q1", "import signal\nsignal.signal(signal.SIGALRM, signal.SIG_IGN)\nwhile True:\n    pass")
+        # q1's function ignores the probe's CPU-time limit (and any alarm) and spins, so only the worker's
+        # wall-clock backstop can stop it; q2's cell is followed by a cell that spins
+        _inject(nb, "q1", "import signal\nfor s in (signal.SIGPROF, signal.SIGALRM):\n    signal.signal(s, signal.SIG_IGN)\n"
+                          "while True:\n    pass")
         nb.cells.insert(_answer_index(nb, "q2") + 1, nbformat.v4.new_code_cell("while True:\n    pass"))
 
     report, data, seconds = _grade(_hostile(tmp_path, "loop", edit))

@@ -143,6 +143,22 @@ def test_call_case_reports_timeouts_errors_and_mutation():
     assert status == "raised"
 
 
+def test_the_case_limit_counts_cpu_time_not_waiting():
+    # a loaded machine must not fail a correct answer: a case's limit is CPU time (ITIMER_PROF), so
+    # 0.3 s of sleeping passes a 0.1 s limit, while 0.1 s of computing does not (waits are the
+    # grading worker's wall-clock backstop's to stop)
+    import time
+
+    status, *_, seconds = call_case(lambda: time.sleep(0.3), (), {}, 0.1)
+    assert status == "returned" and seconds >= 0.3
+    status, *_ = call_case(time_waster, (), {}, 0.1)
+    assert status == "timeout"
+    import signal
+
+    assert signal.getitimer(signal.ITIMER_PROF) == (0.0, 0.0)  # the timer is off after each case
+    assert signal.getsignal(signal.SIGPROF) in (signal.SIG_DFL, None)
+
+
 def time_waster():
     while True:
         pass

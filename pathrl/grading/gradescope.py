@@ -31,8 +31,8 @@ def limits_text() -> str:
     from pathrl.grading import grader
 
     return (f"Limits: {grader.CELL_TIMEOUT:g} s per cell and {grader.BUDGET:g} s for all the cells; then "
-            f"{grader.CHECK_TIMEOUT:g} s per question and {grader.PROBE_BUDGET:g} s for all the questions, a budget of "
-            "their own (slow cells do not use it up).")
+            f"{grader.CHECK_TIMEOUT:g} s per question (CPU time, shared by its cases) and {grader.PROBE_BUDGET:g} s for "
+            "all the questions, a budget of their own (slow cells do not use it up).")
 
 
 def results_json(reports, missing: str = "", note: str = "") -> dict:

@@ -12,6 +12,7 @@ it compares the values against its own references in its own process.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import signal
@@ -227,31 +228,50 @@ def _where(exc: BaseException) -> str:
     return f" (in {f.name}, line {f.lineno})"
 
 
-def call_case(fn, args, kwargs, timeout: float):
-    """Run ``fn(*args, **kwargs)`` with a time limit; never raises (except KeyboardInterrupt).
+#: The clock of a case's time limit: the CPU time of the kernel's process (ITIMER_PROF, which
+#: raises SIGPROF), not the wall clock, so that a loaded machine never fails a correct answer and
+#: the same submission gets the same grade. A case that waits without using the CPU (a sleep, a
+#: read that blocks) is stopped by the grading worker's wall-clock backstop instead
+#: (:mod:`pathrl.grading.runner`), as is one that ignores SIGPROF.
+LIMIT_TIMER, LIMIT_SIGNAL = signal.ITIMER_PROF, signal.SIGPROF
 
-    Returns ``(status, value, error, mutated, seconds)`` where ``status`` is ``"returned"``,
-    ``"raised"`` or ``"timeout"``; ``mutated`` says whether the call changed its arguments.
-    The limit uses SIGALRM, so it only applies on the main thread.
-    """
-    before = (decode(encode(tuple(args))), decode(encode(dict(kwargs))))
-    use_alarm = timeout and timeout > 0 and threading.current_thread() is threading.main_thread()
-    old_handler = None
 
-    def on_alarm(signum, frame):
+@contextlib.contextmanager
+def cpu_time_limit(seconds):
+    """Raise :class:`CaseTimeout` in the body once it has used ``seconds`` of CPU time (no limit
+    when ``seconds`` is falsy or off the main thread, where signals cannot be received)."""
+    if not (seconds and seconds > 0 and threading.current_thread() is threading.main_thread()):
+        yield
+        return
+
+    def on_limit(signum, frame):
         raise CaseTimeout()
 
+    old_handler = signal.signal(LIMIT_SIGNAL, on_limit)
+    try:
+        signal.setitimer(LIMIT_TIMER, float(seconds))
+        try:
+            yield
+        finally:
+            signal.setitimer(LIMIT_TIMER, 0.0)
+    finally:
+        signal.signal(LIMIT_SIGNAL, old_handler)
+
+
+def call_case(fn, args, kwargs, timeout: float):
+    """Run ``fn(*args, **kwargs)`` within ``timeout`` seconds of CPU time (:func:`cpu_time_limit`);
+    never raises (except KeyboardInterrupt).
+
+    Returns ``(status, value, error, mutated, seconds)`` where ``status`` is ``"returned"``,
+    ``"raised"`` or ``"timeout"``; ``mutated`` says whether the call changed its arguments;
+    ``seconds`` is wall time.
+    """
+    before = (decode(encode(tuple(args))), decode(encode(dict(kwargs))))
     t0 = time.perf_counter()
     status, value, error = "returned", None, ""
     try:
-        if use_alarm:
-            old_handler = signal.signal(signal.SIGALRM, on_alarm)
-            signal.setitimer(signal.ITIMER_REAL, float(timeout))
-        try:
+        with cpu_time_limit(timeout):
             value = fn(*args, **kwargs)
-        finally:
-            if use_alarm:
-                signal.setitimer(signal.ITIMER_REAL, 0.0)
     except CaseTimeout:
         status = "timeout"
     except KeyboardInterrupt:
@@ -262,9 +282,6 @@ def call_case(fn, args, kwargs, timeout: float):
         except Exception:
             msg = "(the exception could not be printed)"
         status, error = "raised", f"{type(e).__name__}: {msg[:400]}{_where(e)}"
-    finally:
-        if use_alarm and old_handler is not None:
-            signal.signal(signal.SIGALRM, old_handler)
     seconds = time.perf_counter() - t0
     mutated = not (_same(tuple(args), before[0]) and _same(dict(kwargs), before[1]))
     return status, value, error, mutated, seconds
@@ -348,18 +365,10 @@ def probe_case(fn, args, kwargs, timeout: float, forbidden_code=()) -> dict:
                 hits.append(f"{code.co_qualname}")
 
     before = (decode(encode(tuple(args))), decode(encode(dict(kwargs))))
-    use_alarm = bool(timeout and timeout > 0 and threading.current_thread() is threading.main_thread())
-
-    def on_alarm(signum, frame):
-        raise CaseTimeout()
-
-    old_handler = signal.signal(signal.SIGALRM, on_alarm) if use_alarm else None
     t0 = time.perf_counter()
     status, value, error, tampered = "timeout", None, "", False
     try:
-        if use_alarm:
-            signal.setitimer(signal.ITIMER_REAL, float(timeout))
-        try:
+        with cpu_time_limit(timeout):
             if forbidden:
                 sys.setprofile(hook)
                 threading.setprofile(hook)
@@ -377,14 +386,8 @@ def probe_case(fn, args, kwargs, timeout: float, forbidden_code=()) -> dict:
                     sys.setprofile(None)
                     threading.setprofile(None)
             value = encode(got) if status == "returned" else None
-        finally:
-            if use_alarm:
-                signal.setitimer(signal.ITIMER_REAL, 0.0)
     except CaseTimeout:
         status, value = "timeout", None
-    finally:
-        if old_handler is not None:
-            signal.signal(signal.SIGALRM, old_handler)
     seconds = time.perf_counter() - t0
     mutated = not (_same(tuple(args), before[0]) and _same(dict(kwargs), before[1]))
     rec = {"status": status, "value": value, "error": error, "mutated": bool(mutated), "seconds": seconds}
