@@ -18,7 +18,7 @@ from pathrl._checks import check_int, check_interval, check_positive, check_real
 from pathrl.envs._canvas import Canvas
 from pathrl.envs._limits import check_limit
 from pathrl.envs.paths import Path, PathTracker, make_sampler
-from pathrl.envs.rewards import ALPHA, path_following_reward_scalar
+from pathrl.envs.rewards import ALPHA, _eq9
 
 _FLOAT32 = np.dtype(np.float32)  # the observations' dtype
 PI, TWO_PI = math.pi, 2.0 * math.pi
@@ -44,12 +44,18 @@ def unicycle_step(pose, u, omega, dt: float) -> np.ndarray:
     return np.stack(np.broadcast_arrays(*out), axis=-1)
 
 
+def _eq11(dx, dy, c, s):
+    """Eq. 11, ``M(-theta) (dx, dy)`` with ``(c, s) = (cos theta, sin theta)``, on any backend's
+    arrays or floats. The step inlines it (:meth:`PathFollowingEnv._relative`: a call per target
+    would cost the step about 25 ns); :func:`to_robot_frame` and the fused JAX env call it."""
+    return c * dx + s * dy, -s * dx + c * dy
+
+
 def to_robot_frame(pose, points) -> np.ndarray:
     """Eq. 11: points ``(..., 2)`` in the robot's frame, ``M(-theta) (p - p_robot)``."""
     pose = np.asarray(pose, dtype=np.float64)
     d = np.asarray(points, dtype=np.float64) - pose[:2]
-    c, s = np.cos(pose[2]), np.sin(pose[2])
-    return np.stack([c * d[..., 0] + s * d[..., 1], -s * d[..., 0] + c * d[..., 1]], axis=-1)
+    return np.stack(_eq11(d[..., 0], d[..., 1], np.cos(pose[2]), np.sin(pose[2])), axis=-1)
 
 
 #: What happens when the robot leaves the field (the ``on_leave`` argument); see
@@ -208,7 +214,7 @@ class PathFollowingEnv(gym.Env):
         flat = []
         for px, py in points:
             dx, dy = px - x, py - y
-            flat += (c * dx + s * dy, -s * dx + c * dy)
+            flat += (c * dx + s * dy, -s * dx + c * dy)  # :func:`_eq11`, inlined
         return flat
 
     def _observation(self, rel=None) -> np.ndarray:
@@ -233,7 +239,7 @@ class PathFollowingEnv(gym.Env):
         """Eq. 9: heading and distance to the first target (in the robot's frame: ``target_rel``
         starts with its x and y), and ``omega``."""
         rx, ry = target_rel[0], target_rel[1]
-        return path_following_reward_scalar(math.atan2(ry, rx), math.hypot(rx, ry), omega, self.alpha, self.rotation_penalty)
+        return _eq9(math.atan2(ry, rx), math.hypot(rx, ry), omega, self.alpha, self.rotation_penalty, SCALAR)
 
     # ------------------------------------------------------------ gymnasium API
     def reset(self, *, seed=None, options=None):
@@ -280,8 +286,7 @@ class PathFollowingEnv(gym.Env):
         tracker.advance(h[0], h[1])
         rel = self._relative(tracker.target_points(self.n_targets))
         rx, ry = rel[0], rel[1]  # :meth:`reward`, inlined
-        reward = path_following_reward_scalar(math.atan2(ry, rx), math.hypot(rx, ry), omega, self.alpha,
-                                              self.rotation_penalty)
+        reward = _eq9(math.atan2(ry, rx), math.hypot(rx, ry), omega, self.alpha, self.rotation_penalty, SCALAR)
         penalty = 0.0
         if out and self.on_leave == "penalty":
             penalty = self.leave_reward

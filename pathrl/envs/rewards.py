@@ -88,11 +88,18 @@ def path_following_reward(
     return direction * r_dir + distance * r_dist + rotation * r_rot
 
 
+def _eq9(theta, d, omega, alpha, rotation, m):
+    """R_total of Eq. 9 on the namespace ``m`` of :mod:`pathrl._backend`; ``rotation`` (a Python
+    bool) keeps R_rotation. The path-following envs call it on floats, the fused JAX env
+    (:mod:`pathrl.rl.fused.unicycle_env`) on ``jax.numpy``."""
+    r_dir, r_dist, r_rot = _eq9_terms(theta, d, omega, alpha, m)
+    return r_dir + r_dist + (r_rot if rotation else 0.0)
+
+
 def path_following_reward_scalar(theta: float, d_goal: float, omega: float, alpha: float = ALPHA,
                                  rotation: bool = True) -> float:
-    """:func:`path_following_reward` for one step, with ``math`` (the envs' fast path)."""
-    r_dir, r_dist, r_rot = _eq9_terms(theta, d_goal, omega, alpha, SCALAR)
-    return r_dir + r_dist + (r_rot if rotation else 0.0)
+    """:func:`path_following_reward` for one step, with ``math``."""
+    return _eq9(theta, d_goal, omega, alpha, rotation, SCALAR)
 
 
 def heading_to(target_rel) -> np.ndarray:
