@@ -141,10 +141,12 @@ def project(path: PathArrays, px, py, s_lo, s_hi):
     distance (:meth:`Path._project`): every segment's foot point at once, the window's nearest
     taken (the first of equals, as the numpy loop's strict ``<``)."""
     s_hi = jnp.minimum(s_hi, path.length)
-    s_lo = jnp.clip(s_lo, 0.0, s_hi)
+    s_lo = jnp.where(s_lo < 0.0, 0.0, jnp.minimum(s_lo, s_hi))
     s0, s1 = path.s[:-1], path.s[1:]
     (ox, oy), (tx, ty) = path.points[:-1].T, path.tangents.T
-    f = jnp.clip(s0 + (px - ox) * tx + (py - oy) * ty, jnp.maximum(s0, s_lo), jnp.minimum(s1, s_hi))
+    a, b = jnp.maximum(s0, s_lo), jnp.minimum(s1, s_hi)
+    f = s0 + (px - ox) * tx + (py - oy) * ty  # arc length of the foot point
+    f = jnp.where(f < a, a, jnp.minimum(f, b))  # the numpy clip's order: a, then b, if a window is empty
     ds = f - s0
     d = jnp.hypot(ox + ds * tx - px, oy + ds * ty - py)
     j = jnp.arange(s0.shape[0])
