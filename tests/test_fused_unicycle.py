@@ -203,8 +203,6 @@ def test_step_autoreset_resets_at_either_end_and_keeps_the_terminal_observation(
     params = fu.make_params(max_episode_steps=50)
     table = fu.path_table("random", 4, seed=2, max_vertices=V)
 
-    @jax.jit
-    @jax.vmap  # three envs side by side, as a fused loop would step them
     def run(key):
         k0, key = jax.random.split(key)
         state, _ = fu.reset(k0, table, params)
@@ -220,7 +218,11 @@ def test_step_autoreset_resets_at_either_end_and_keeps_the_terminal_observation(
 
         return jax.lax.scan(body, (state, key), None, length=600)[1]
 
-    tr, tr_plain, t, fresh_obs, new_obs = jax.tree.map(np.asarray, run(jax.random.split(jax.random.PRNGKey(3), 3)))
+    keys = jax.random.split(jax.random.PRNGKey(3), 3)
+    # three envs side by side (the reset's cond becomes a select under vmap), and one alone
+    tr, tr_plain, t, fresh_obs, new_obs = out = jax.tree.map(np.asarray, jax.jit(jax.vmap(run))(keys))
+    alone = jax.jit(run)(keys[1])
+    jax.tree.map(lambda a, b: np.testing.assert_allclose(a[1], b, rtol=0, atol=1e-6), out, alone)
     done = tr.terminated | tr.truncated
     assert done.sum(axis=1).min() >= 4 and tr.truncated.any() and tr.terminated.any()
     np.testing.assert_array_equal(tr.next_obs, tr_plain.next_obs)  # the terminal observation

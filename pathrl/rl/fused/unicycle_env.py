@@ -160,21 +160,22 @@ def project(path: PathArrays, px, py, s_lo, s_hi):
 class EnvParams:
     """The settings of a :class:`~pathrl.envs.unicycle.UnicyclePathEnv`, as its attributes hold
     them (``leave_reward`` resolved from ``gamma``; ``obs_bound`` is twice the field's width).
-    Hashable: pass it to :func:`jax.jit` as a static argument."""
+    No defaults here: make it with :func:`make_params` or :meth:`from_env`, so the env's defaults
+    and checks are the only ones. Hashable: pass it to :func:`jax.jit` as a static argument."""
 
-    lookahead: float = 0.5
-    n_targets: int = 1
-    alpha: float = 10.0
-    field: tuple[float, float] = (-5.0, 5.0)
-    dt: float = 0.1
-    goal_tolerance: float = 0.3
-    max_episode_steps: int | None = 400
-    rotation_penalty: bool = True
-    on_leave: str = "terminate"
-    leave_reward: float = 0.0
-    u_range: tuple[float, float] = (0.2, 1.0)
-    omega_range: tuple[float, float] = (-2.0, 2.0)
-    obs_bound: float = 20.0
+    lookahead: float
+    n_targets: int
+    alpha: float
+    field: tuple[float, float]
+    dt: float
+    goal_tolerance: float
+    max_episode_steps: int | None
+    rotation_penalty: bool
+    on_leave: str
+    leave_reward: float
+    u_range: tuple[float, float]
+    omega_range: tuple[float, float]
+    obs_bound: float
 
     @classmethod
     def from_env(cls, env) -> EnvParams:
@@ -304,13 +305,14 @@ def start(path: PathArrays, pose, params: EnvParams) -> tuple[EnvState, jax.Arra
 
 def reset(key, table: PathArrays, params: EnvParams) -> tuple[EnvState, jax.Array]:
     """A path drawn uniformly from ``table`` and a pose uniform in the field, 0.5 inside its edges,
-    with a uniform heading in [-pi, pi) (as the numpy env's reset)."""
-    k_path, k_xy, k_th = jax.random.split(key, 3)
-    i = jax.random.randint(k_path, (), 0, table.length.shape[0])
+    with a uniform heading in [-pi, pi) (as the numpy env's reset). One draw of four uniforms: on
+    CPU each call of JAX's threefry costs about a microsecond, and :func:`step_autoreset` resets
+    at every step (measured: split and three draws 6.6 us, the whole reset 7.4 us)."""
     lo, hi = params.field
-    xy = jax.random.uniform(k_xy, (2,), jnp.float32, lo + 0.5, hi - 0.5)
-    th = jax.random.uniform(k_th, (), jnp.float32, -math.pi, math.pi)
-    return start(path_row(table, i), jnp.append(xy, th), params)
+    n = table.length.shape[0]
+    u = jax.random.uniform(key, (4,), jnp.float32, jnp.array([0.0, lo + 0.5, lo + 0.5, -math.pi]),
+                           jnp.array([n, hi - 0.5, hi - 0.5, math.pi]))
+    return start(path_row(table, jnp.minimum(u[0].astype(jnp.int32), n - 1)), u[1:], params)
 
 
 def step(state: EnvState, action, params: EnvParams) -> tuple[EnvState, Transition]:
@@ -346,6 +348,7 @@ def step_autoreset(state: EnvState, action, key, table: PathArrays, params: EnvP
     """:func:`step`, then :func:`reset` with ``key`` if the episode ended (terminated or truncated);
     the transition keeps the state reached (the terminal observation), as SB3's vectorised env."""
     new, tr = step(state, action, params)
-    fresh, _ = reset(key, table, params)
-    done = tr.terminated | tr.truncated
-    return jax.tree.map(lambda a, b: jnp.where(done, a, b), fresh, new), tr
+    # a cond, not a select of both: it draws and starts an episode only at an episode's end
+    # (under vmap JAX makes it a select); measured on one env, 2.2 us a step against 10 us
+    new = jax.lax.cond(tr.terminated | tr.truncated, lambda: reset(key, table, params)[0], lambda: new)
+    return new, tr
