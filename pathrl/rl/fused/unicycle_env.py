@@ -38,9 +38,13 @@ reached (the terminal observation) in its transition.
 Differences from the numpy env:
 
 - float32 throughout (the numpy env steps in float64 and returns float32 observations), so the
-  two agree to float32 round-off (``tests/test_fused_unicycle.py`` measures it step by step). An
-  event at a threshold (leaving the field, reaching ``p(0)``, the goal) can then fall one step
-  apart in the two when a state lands within round-off of it;
+  two agree to float32 round-off (``tests/test_fused_unicycle.py`` checks it step by step).
+  Measured over 360 episodes (63,500 steps; every exit rule, the rotation penalty on and off, the
+  two lines and random polylines, random actions and pure pursuit): observations and poses within
+  3e-5, rewards within 1e-3 (Eq. 9 magnifies the state's round-off near a target: its slope in
+  the heading reaches ``4 + 2 alpha`` and the heading moves by the position's error over
+  ``d_goal``), every flag equal. An event at a threshold (leaving the field, reaching ``p(0)``,
+  the goal) could still fall one step apart in the two when a state lands within round-off of it;
 - actions are not checked: a NaN action gives NaN states where the numpy env raises ValueError;
 - the start pose and the path come from a JAX key (the numpy env draws them from its
   ``np_random``), so a seed does not give the numpy env's episodes; the paths are those of the
@@ -306,8 +310,8 @@ def start(path: PathArrays, pose, params: EnvParams) -> tuple[EnvState, jax.Arra
 def reset(key, table: PathArrays, params: EnvParams) -> tuple[EnvState, jax.Array]:
     """A path drawn uniformly from ``table`` and a pose uniform in the field, 0.5 inside its edges,
     with a uniform heading in [-pi, pi) (as the numpy env's reset). One draw of four uniforms: on
-    CPU each call of JAX's threefry costs about a microsecond, and :func:`step_autoreset` resets
-    at every step (measured: split and three draws 6.6 us, the whole reset 7.4 us)."""
+    CPU each call of JAX's threefry costs more than a microsecond (measured: a split and three
+    draws 6.6 us; this whole reset 1.7 us)."""
     lo, hi = params.field
     n = table.length.shape[0]
     u = jax.random.uniform(key, (4,), jnp.float32, jnp.array([0.0, lo + 0.5, lo + 0.5, -math.pi]),
