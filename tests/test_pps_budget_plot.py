@@ -70,7 +70,7 @@ def test_the_missing_message_names_the_folder_inside_the_checkout_relatively():
     assert "in results/no-such-ablation:" in study.summary() and str(repo) not in study.summary()
 
 
-def test_default_folder_is_the_main_results_else_the_reruns(folder, tmp_path, monkeypatch):
+def test_default_folder_is_the_paper_configurations_else_the_main_results_else_the_reruns(folder, tmp_path, monkeypatch):
     import shutil
 
     monkeypatch.setenv("PATHRL_RESULTS", str(tmp_path))
@@ -81,3 +81,8 @@ def test_default_folder_is_the_main_results_else_the_reruns(folder, tmp_path, mo
     main.mkdir(parents=True)
     shutil.copy(folder / "pps_budget-s00.json", main)
     assert pps_budget.budget_folder() == main  # once the rerun has replaced results/exploration
+    paper = tmp_path / pps_budget.PAPER_SUBDIR
+    paper.mkdir(parents=True)
+    assert pps_budget.budget_folder() == main  # an empty folder of the paper configuration does not count
+    shutil.copy(folder / "pps_budget-s00.json", paper)
+    assert pps_budget.budget_folder() == paper  # the paper configuration's runs come first

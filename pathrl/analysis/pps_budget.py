@@ -33,16 +33,20 @@ _GOAL_MARKERS = {"G1": ("o", "G1"), "G2": ("*", "G2"), "none": ("x", "neither go
 #: Where the paper configuration's rerun (issue 16) keeps its ablations until it replaces
 #: ``results/exploration``; the budget runs were made there, against its controls.
 RERUN_SUBDIR = "exploration-r2/ablations/pps_budget"
+#: The paper configuration's (``pathrl.experiments.exploration_runs.PAPER_CONFIGURATION``), 22 seeds.
+PAPER_SUBDIR = "exploration-fused/ablations/pps_budget"
 
 
 def budget_folder(folder=None) -> Path:
-    """``folder``, or the committed results' ``results/exploration/ablations/pps_budget``, or,
-    while that holds no runs, the paper configuration's rerun's (:data:`RERUN_SUBDIR`)."""
+    """``folder``, or the paper configuration's ablation (:data:`PAPER_SUBDIR`), or, while that holds
+    no runs, the committed results' ``results/exploration/ablations/pps_budget``, or the first rerun's
+    (:data:`RERUN_SUBDIR`)."""
     if folder is not None:
         return Path(folder)
-    main = results_dir(SUBDIR)
-    rerun = results_root() / RERUN_SUBDIR
-    return rerun if not _has_runs(main) and _has_runs(rerun) else main
+    for candidate in (results_root() / PAPER_SUBDIR, results_dir(SUBDIR), results_root() / RERUN_SUBDIR):
+        if _has_runs(candidate):
+            return candidate
+    return results_dir(SUBDIR)
 
 
 def _has_runs(folder: Path) -> bool:

@@ -22,6 +22,11 @@ from pathrl.resources import checkout, missing_results, results_dir
 
 #: The json files of a reproduction folder that are not runs.
 _NOT_RUNS = ("summary", "sessions")
+#: The committed paper configuration, under the results folder: SB2's settings
+#: (``exploration.SB2_JOB_SETTINGS``), the online runs on the fused backend (``pathrl.rl.fused``),
+#: 22 seeds, with its ablations. ``results/exploration`` keeps the first reproduction (SB3's
+#: handling of time limits), which the tables of earlier sessions cite.
+PAPER_CONFIGURATION = "exploration-fused"
 
 
 @dataclass
@@ -96,6 +101,13 @@ def load_comparison(folder=None, planned: int | None = None) -> Comparison:
     if planned is None:
         planned = _planned(folder)
     return Comparison(_shown(folder), results, planned)
+
+
+def load_paper_configuration() -> Comparison:
+    """:func:`load_comparison` of the committed paper configuration (:data:`PAPER_CONFIGURATION`)."""
+    from pathrl.resources import results_root
+
+    return load_comparison(results_root() / PAPER_CONFIGURATION)
 
 
 def _shown(folder: Path) -> str:
