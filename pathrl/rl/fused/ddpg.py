@@ -45,7 +45,7 @@ import jax
 import jax.numpy as jnp
 import optax
 
-from pathrl.rl.fused import env
+from pathrl.rl.fused import env as fenv
 from pathrl.rl.fused.nets import (
     Buffer,
     adam_step,
@@ -74,7 +74,7 @@ class Nets(NamedTuple):
 class Carry(NamedTuple):
     nets: Nets
     buffer: Buffer
-    env: env.EnvState
+    env: fenv.EnvState  # or the state of the algorithm's env
     steps: jax.Array  # env steps taken (SB3's num_timesteps)
     key: jax.Array
 
@@ -95,7 +95,22 @@ class DDPG:
     gradient_steps: int = 50  # ddpg.py nb_train_steps=50
     learning_starts: int = 0  # SB2 acted with its policy from the first step (PRESETS comment)
     net_arch: tuple[int, ...] = (64, 64)  # ddpg/policies.py layers=[64, 64], act_fun=tf.nn.relu, tanh output
+    # Spinning Up's start_steps (ddpg.py l.252-255, spinning_up.with_start_steps): uniform actions,
+    # without noise, while steps < start_steps; 0 (SB2, SB3): none apart from learning_starts'
+    start_steps: int = 0
+    # the env (pathrl.rl.fused.env.DoubleIntegrator's interface); None: the double integrator,
+    # with exploring_starts
+    env: object = None
     name = "ddpg"
+
+    def __post_init__(self):
+        if self.env is not None and self.exploring_starts:
+            raise ValueError("exploring_starts is the double integrator's setting: give it to that env, not with env=")
+
+    @property
+    def task(self):
+        """The env the loop steps (``env``, or the double integrator)."""
+        return fenv.DoubleIntegrator(self.exploring_starts) if self.env is None else self.env
 
     # -- networks --------------------------------------------------------------------------------
     def _clip(self, obs):
@@ -117,35 +132,43 @@ class DDPG:
     # -- protocol --------------------------------------------------------------------------------
     def init(self, key) -> Carry:
         k_actor, k_critic, k_env, key = jax.random.split(key, 4)
-        sizes = list(self.net_arch)
-        actor = mlp_init(k_actor, [env.OBS_DIM, *sizes, env.ACT_DIM])
-        critic = mlp_init(k_critic, [env.OBS_DIM + env.ACT_DIM, *sizes, 1])
+        task, sizes = self.task, list(self.net_arch)
+        actor = mlp_init(k_actor, [task.obs_dim, *sizes, task.act_dim])
+        critic = mlp_init(k_critic, [task.obs_dim + task.act_dim, *sizes, 1])
         # SB3 copies the online weights into the targets (td3/policies.py make_actor / make_critic).
         zero = jnp.zeros((), jnp.int32)
         nets = Nets(actor, critic, actor, critic, torch_adam(self.actor_lr).init(actor),
                     torch_adam(self.critic_lr).init(critic), zero)
-        return Carry(nets, buffer_init(self.buffer_size, env.OBS_DIM, env.ACT_DIM),
-                     env.reset(k_env, self.exploring_starts), zero, key)
+        return Carry(nets, buffer_init(self.buffer_size, task.obs_dim, task.act_dim), task.reset(k_env), zero, key)
 
     def step(self, carry: Carry):
         k_train, k_noise, k_warm, k_reset, key = jax.random.split(carry.key, 5)
         due = (carry.steps > self.learning_starts) & (carry.steps % self.train_freq == 0)
         # only the networks pass through the cond: the training reads the buffer, never writes it
         nets = jax.lax.cond(due, lambda n: self._train(n, carry.buffer, k_train), lambda n: n, carry.nets)
-        action = self.pi(nets.actor, carry.env.xv)
-        if self.learning_starts > 0:  # SB3's warm-up: uniform actions, then the noise all the same
+        task = self.task
+        action = self.pi(nets.actor, task.obs(carry.env))
+        warmup = max(self.learning_starts, self.start_steps)
+        if warmup > 0:  # SB3's warm-up: uniform actions (then the noise all the same, past start_steps)
             random = jax.random.uniform(k_warm, action.shape, jnp.float32, -1.0, 1.0)
-            action = jnp.where(carry.steps < self.learning_starts, random, action)
+            action = jnp.where(carry.steps < warmup, random, action)
         if self.noise_sigma is not None:
             noise = self.noise_sigma * jax.random.normal(k_noise, action.shape)
-            action = jnp.clip(action + noise, -1.0, 1.0)
-        state, tr = env.step(carry.env, action, k_reset, self.exploring_starts)
-        done = tr.truncated if self.timeout_as_terminal else jnp.zeros_like(tr.truncated)
+            noisy = jnp.clip(action + noise, -1.0, 1.0)
+            action = noisy if self.start_steps == 0 else jnp.where(carry.steps < self.start_steps, action, noisy)
+        state, tr = task.step(carry.env, action, k_reset)
+        # SB3's ReplayBuffer (handle_timeout_termination): done is terminated; a time-limit end is
+        # bootstrapped through, unless timeout_as_terminal (SB2's single done flag)
+        done = (tr.terminated | tr.truncated) if self.timeout_as_terminal else tr.terminated
         buffer = buffer_add(carry.buffer, tr.obs, tr.action, tr.reward, tr.next_obs, done)
         return Carry(nets, buffer, state, carry.steps + 1, key), tr
 
     def act(self, carry: Carry, obs):
         return self.pi(carry.nets.actor, obs)
+
+    def policy_params(self, carry: Carry):
+        """The trained actor (its ``(W, b)`` layers): ``act`` of a carry is ``pi`` of these."""
+        return carry.nets.actor
 
     # -- training --------------------------------------------------------------------------------
     def _train(self, nets: Nets, buffer: Buffer, key) -> Nets:
@@ -167,38 +190,71 @@ class DDPG:
                     polyak(nets.critic_target, critic, self.tau), actor_opt, critic_opt, nets.updates + 1)
 
     # -- SB3 constructor arguments -----------------------------------------------------------------
+    #: the SB3 constructor arguments (of DDPG, SB2DDPG or with_start_steps' subclass) it carries
+    _KEYS = ("gamma", "learning_rate", "actor_lr", "critic_lr", "tau", "buffer_size", "batch_size", "gradient_steps",
+             "learning_starts", "start_steps", "train_freq", "action_noise", "noise_sigma", "policy_kwargs")
+
     @classmethod
     def from_preset(cls, kwargs: dict, exploring_starts: bool = False, timeout_as_terminal: bool = False,
-                    obs_clip: float | None = None) -> DDPG:
-        """The dataclass for SB3 constructor ``kwargs`` (``PRESETS["sb2"]["ddpg"]`` and its overrides);
-        a key or value it cannot express raises ValueError."""
+                    obs_clip: float | None = None, env=None) -> DDPG:
+        """The dataclass for SB3 constructor ``kwargs`` (a preset of ``PRESETS[...]["ddpg"]`` and its
+        overrides, with :func:`~pathrl.rl.agents.make_agent`'s pseudo-keys ``cls`` and ``noise_sigma``);
+        a setting left out takes SB3's default (:func:`~pathrl.rl.fused.presets.sb3_defaults`: the
+        ``"path_following"`` preset is SB3's DDPG with 64x64 nets and noise), not the ``"sb2"`` one of
+        the dataclass. A key or value it cannot express raises ValueError. ``start_steps`` is
+        :func:`pathrl.rl.spinning_up.with_start_steps`'; ``learning_rate`` is SB3's single rate (actor
+        and critic), ``actor_lr`` and ``critic_lr`` :class:`~pathrl.rl.agents.SB2DDPG`'s."""
+        from stable_baselines3 import DDPG as SB3DDPG
         from stable_baselines3.common.noise import NormalActionNoise
         from torch import nn
 
         from pathrl.rl.agents import SB2DDPG
+        from pathrl.rl.fused.presets import sb3_defaults
 
-        out = dict(exploring_starts=exploring_starts, timeout_as_terminal=timeout_as_terminal, obs_clip=obs_clip)
+        kwargs = dict(kwargs)
+        for key in kwargs:
+            if key not in cls._KEYS and key != "cls":
+                raise ValueError(f"fused DDPG cannot express {key}={kwargs[key]!r}: allowed keys are cls, "
+                                 f"{', '.join(cls._KEYS)}")
+        klass = kwargs.pop("cls", SB3DDPG)
+        _require(klass in (SB3DDPG, SB2DDPG), "cls", klass, "SB3's DDPG or SB2DDPG (its actor_lr and critic_lr)")
+        sb2 = klass is SB2DDPG
+        noise = kwargs.pop("noise_sigma", None)  # make_agent: an action_noise given wins over the preset's
+        _require(noise is None or noise > 0, "noise_sigma", noise, "None or a positive float")
+        if "action_noise" in kwargs:
+            value = kwargs.pop("action_noise")
+            ok = value is None or (isinstance(value, NormalActionNoise) and len(set(value._sigma)) == 1
+                                   and not any(value._mu))
+            _require(ok, "action_noise", value, "None or gaussian_noise(sigma, action_dim)")
+            noise = None if value is None else float(value._sigma[0])
+        rates = ("actor_lr", "critic_lr") if sb2 else ("learning_rate",)
+        for key in ("learning_rate", "actor_lr", "critic_lr"):
+            _require(key in rates or key not in kwargs, key, kwargs.get(key),
+                     "actor_lr and critic_lr with cls=SB2DDPG, learning_rate without")
+        unused = {"learning_rate"} if sb2 else {"actor_lr", "critic_lr"}
+        defaults = sb3_defaults(SB2DDPG if sb2 else SB3DDPG, set(cls._KEYS) - unused - {"action_noise"})
+        # td3/policies.py TD3Policy: net_arch=None -> [400, 300] (ReLU), SB3's DDPG's networks
+        kwargs = {**defaults, "policy_kwargs": {"net_arch": [400, 300], **(kwargs.pop("policy_kwargs", None) or {})},
+                  **kwargs}
+        out = dict(exploring_starts=exploring_starts, timeout_as_terminal=timeout_as_terminal, obs_clip=obs_clip, env=env,
+                   noise_sigma=None if noise is None else float(noise))
         for key, value in kwargs.items():
-            if key == "cls":
-                _require(value is SB2DDPG, key, value, "SB2DDPG (its actor_lr and critic_lr)")
+            if key == "learning_rate":
+                _require(not callable(value), key, value, "a constant (schedules are not supported)")
+                out["actor_lr"] = out["critic_lr"] = float(value)
             elif key in ("gamma", "actor_lr", "critic_lr", "tau"):
                 out[key] = float(value)
-            elif key in ("buffer_size", "batch_size", "gradient_steps", "learning_starts"):
-                _require(isinstance(value, int) and value >= (0 if key == "learning_starts" else 1), key, value,
-                         "a positive int")
+            elif key in ("buffer_size", "batch_size", "gradient_steps", "learning_starts", "start_steps"):
+                _require(isinstance(value, int) and value >= (0 if key in ("learning_starts", "start_steps") else 1),
+                         key, value, "a positive int")
                 out[key] = value
             elif key == "train_freq":
                 freq = (value, "step") if isinstance(value, int) else tuple(value)
                 _require(len(freq) == 2 and freq[1] == "step" and isinstance(freq[0], int) and freq[0] >= 1, key,
                          value, 'an int n or (n, "step")')
                 out[key] = freq[0]
-            elif key == "action_noise":
-                if value is not None:
-                    ok = isinstance(value, NormalActionNoise) and len(value._sigma) == 1 and not any(value._mu)
-                    _require(ok, key, value, "None or gaussian_noise(sigma, 1)")
-                    out["noise_sigma"] = float(value._sigma[0])
             elif key == "policy_kwargs":
-                for k, v in (value or {}).items():
+                for k, v in value.items():
                     if k == "net_arch":
                         _require(isinstance(v, (list, tuple)) and all(isinstance(n, int) and n > 0 for n in v),
                                  "policy_kwargs.net_arch", v, "a list of positive ints")
@@ -206,10 +262,6 @@ class DDPG:
                     else:
                         _require(k == "activation_fn" and v is nn.ReLU, f"policy_kwargs.{k}", v,
                                  "net_arch (a list of ints) and activation_fn=nn.ReLU")
-            else:
-                raise ValueError(f"fused DDPG cannot express {key}={value!r}: allowed keys are cls, gamma, actor_lr, "
-                                 "critic_lr, buffer_size, batch_size, tau, train_freq, gradient_steps, learning_starts, "
-                                 "action_noise, policy_kwargs")
         return cls(**out)
 
 

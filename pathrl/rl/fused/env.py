@@ -10,10 +10,15 @@ checks that the two agree step by step to float32 round-off.
 An episode is 100 steps from (0, 0), or from a state uniform over the box with exploring starts;
 it is never terminated, only truncated, and :func:`step` resets at the truncation, as SB3's
 vectorised env does, returning the state reached (the terminal observation) in its transition.
+
+:class:`DoubleIntegrator` is this env as the fused algorithms take it (their ``env`` argument):
+``obs_dim``, ``act_dim``, ``reset(key)``, ``obs(state)`` and ``step(state, action, key)``, the
+interface :class:`pathrl.rl.fused.unicycle_env.UnicycleTask` shares.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import NamedTuple
 
 import jax
@@ -55,6 +60,11 @@ class Transition(NamedTuple):
     reward: jax.Array
     next_obs: jax.Array
     truncated: jax.Array
+
+    @property
+    def terminated(self) -> jax.Array:
+        """Never: the double integrator has no terminal state."""
+        return jnp.zeros_like(self.truncated)
 
 
 def start_state(key, exploring_starts: bool) -> jax.Array:
@@ -99,3 +109,24 @@ def episode_from_origin(act, steps: int = EPISODE_STEPS) -> tuple[jax.Array, jax
 
     final, rewards = jax.lax.scan(body, jnp.zeros(OBS_DIM, jnp.float32), None, length=steps)
     return rewards.sum(), final
+
+
+@dataclass(frozen=True)
+class DoubleIntegrator:
+    """The env of the fused algorithms' ``env`` argument (their default): 100-step episodes from
+    (0, 0), or with ``exploring_starts`` from a state uniform over the box. Hashable, so the
+    algorithms' dataclasses stay hashable."""
+
+    exploring_starts: bool = False
+    obs_dim = OBS_DIM
+    act_dim = ACT_DIM
+
+    def reset(self, key) -> EnvState:
+        return reset(key, self.exploring_starts)
+
+    def obs(self, state: EnvState) -> jax.Array:
+        """The observation of ``state``: the state itself."""
+        return state.xv
+
+    def step(self, state: EnvState, action, key) -> tuple[EnvState, Transition]:
+        return step(state, action, key, self.exploring_starts)

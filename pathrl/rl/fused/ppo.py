@@ -84,6 +84,7 @@ class Carry(NamedTuple):
     pos: jax.Array  # transitions in the rollout
     n_updates: jax.Array  # updates (rollouts trained on) so far
     key: jax.Array
+    stop_iter: jax.Array  # SpinningUpPPO: the last update's policy stop (SB3's stop_iters); -1 here
 
 
 def gae(reward, value, done, last_value, gamma: float, lam: float):
@@ -136,10 +137,15 @@ class PPO:
     vf_arch: tuple[int, ...] = (64, 64)  # common/policies.py: net_arch=[dict(vf=layers, pi=layers)]
     activation: str = "tanh"  # common/policies.py: act_fun=tf.tanh
     log_std_init: float = 0.0  # common/distributions.py DiagGaussian: log-std initialised at 0
+    # the env (pathrl.rl.fused.env.DoubleIntegrator's interface); None: the double integrator,
+    # with exploring_starts
+    env: object = None
 
     name = "ppo"
 
     def __post_init__(self):
+        if self.env is not None and self.exploring_starts:
+            raise ValueError("exploring_starts is the double integrator's setting: give it to that env, not with env=")
         if self.activation not in _ACTIVATIONS:
             raise ValueError(f"activation must be one of {sorted(_ACTIVATIONS)}, got {self.activation!r}")
         if self.batch_size < 1 or self.n_steps % self.batch_size:
@@ -201,21 +207,38 @@ class PPO:
     def value(self, params, obs):
         return mlp(params["vf"], obs, _ACTIVATIONS[self.activation])[..., 0]
 
+    @property
+    def task(self):
+        """The env the loop steps (``env``, or the double integrator)."""
+        return fenv.DoubleIntegrator(self.exploring_starts) if self.env is None else self.env
+
     def _optimizer(self):
         return torch_adam(self.learning_rate, eps=1e-5)  # ActorCriticPolicy: Adam eps=1e-5
 
+    def _layer_inits(self):
+        """``(hidden, action mean, value)`` layer initialisations: SB3's ``ortho_init`` gains."""
+        return orthogonal_init(math.sqrt(2)), orthogonal_init(0.01), orthogonal_init(1.0)
+
+    def _init_opt_state(self, params):
+        return self._optimizer().init(params)
+
     def init(self, key) -> Carry:
         k_pi, k_vf, k_env, key = jax.random.split(key, 4)
-        hidden = orthogonal_init(math.sqrt(2))
+        task = self.task
+        hidden, last_pi, last_vf = self._layer_inits()
         params = {
-            "pi": mlp_init(k_pi, (fenv.OBS_DIM, *self.pi_arch, fenv.ACT_DIM), hidden, orthogonal_init(0.01)),
-            "vf": mlp_init(k_vf, (fenv.OBS_DIM, *self.vf_arch, 1), hidden, orthogonal_init(1.0)),
-            "log_std": jnp.full((fenv.ACT_DIM,), self.log_std_init, jnp.float32),
+            "pi": mlp_init(k_pi, (task.obs_dim, *self.pi_arch, task.act_dim), hidden, last_pi),
+            "vf": mlp_init(k_vf, (task.obs_dim, *self.vf_arch, 1), hidden, last_vf),
+            "log_std": jnp.full((task.act_dim,), self.log_std_init, jnp.float32),
         }
         n, z = self.n_steps, jnp.zeros
-        rollout = Rollout(z((n, fenv.OBS_DIM)), z((n, fenv.ACT_DIM)), z(n), z(n), z(n), z(n))
-        return Carry(params, self._optimizer().init(params), fenv.reset(k_env, self.exploring_starts), rollout,
-                     jnp.zeros((), jnp.int32), jnp.zeros((), jnp.int32), key)
+        rollout = Rollout(z((n, task.obs_dim)), z((n, task.act_dim)), z(n), z(n), z(n), z(n))
+        return Carry(params, self._init_opt_state(params), task.reset(k_env), rollout,
+                     jnp.zeros((), jnp.int32), jnp.zeros((), jnp.int32), key, jnp.full((), -1, jnp.int32))
+
+    def policy_params(self, carry: Carry):
+        """The trained policy's parameters (``pi`` layers and ``log_std``); ``act`` is their mean."""
+        return {"pi": carry.params["pi"], "log_std": carry.params["log_std"]}
 
     def act(self, carry: Carry, obs):
         return self.mean(carry.params, obs)
@@ -266,25 +289,32 @@ class PPO:
             return reward
         return reward + self.gamma * jnp.where(truncated, next_value, 0.0)
 
+    def _update(self, params, opt_state, rollout: Rollout, last_value, key):
+        """:meth:`update` and the policy's stop iteration (-1: SB3's update has none)."""
+        return *self.update(params, opt_state, rollout, last_value, key), jnp.full((), -1, jnp.int32)
+
     def step(self, carry: Carry):
         key, k_update, k_act, k_env = jax.random.split(carry.key, 4)
+        task = self.task
         full = carry.pos >= self.n_steps
 
         def train(c):
-            params, opt_state = self.update(c.params, c.opt_state, c.rollout, self.value(c.params, c.env.xv), k_update)
-            return params, opt_state, c.n_updates + 1
+            params, opt_state, stop = self._update(c.params, c.opt_state, c.rollout,
+                                                   self.value(c.params, task.obs(c.env)), k_update)
+            return params, opt_state, c.n_updates + 1, stop
 
-        params, opt_state, n_updates = jax.lax.cond(
-            full, train, lambda c: (c.params, c.opt_state, c.n_updates), carry)
+        params, opt_state, n_updates, stop_iter = jax.lax.cond(
+            full, train, lambda c: (c.params, c.opt_state, c.n_updates, c.stop_iter), carry)
         pos = jnp.where(full, 0, carry.pos)
 
-        obs, log_std = carry.env.xv, params["log_std"]
+        obs, log_std = task.obs(carry.env), params["log_std"]
         mean = self.mean(params, obs)
         action = mean + jnp.exp(log_std) * jax.random.normal(k_act, mean.shape)
-        env, tr = fenv.step(carry.env, action, k_env, self.exploring_starts)
+        env, tr = task.step(carry.env, action, k_env)
         value, next_value = self.value(params, jnp.stack([obs, tr.next_obs]))
+        # the bootstrap at a time limit only (the env's truncated excludes terminated, as SB3's
+        # TimeLimit.truncated); the advantage sum stops at either end
         row = (obs, action, self.stored_reward(tr.reward, tr.truncated, next_value),
-               tr.truncated.astype(jnp.float32),  # never terminated (env.py): done = truncated
-               value, _log_prob(mean, log_std, action))
+               (tr.terminated | tr.truncated).astype(jnp.float32), value, _log_prob(mean, log_std, action))
         rollout = Rollout(*(buf.at[pos].set(x) for buf, x in zip(carry.rollout, row)))
-        return Carry(params, opt_state, env, rollout, pos + 1, n_updates, key), tr
+        return Carry(params, opt_state, env, rollout, pos + 1, n_updates, key, stop_iter), tr
