@@ -14,9 +14,12 @@ with three pure functions, and XLA compiles a whole chunk of steps:
   :class:`~pathrl.rl.callbacks.EpisodeEvaluator` sees;
 - ``act(carry, obs) -> action``: the deterministic action (evaluation).
 
-:func:`train` runs the chunks, evaluates after the scheduled episodes (Figure 3's protocol, as
-:func:`pathrl.analysis.evaluation.evaluate_episode`), and returns what
-:func:`pathrl.experiments.exploration.run_online` records. The same seed gives the same run.
+:func:`train` runs the chunks on the double integrator, evaluates after the scheduled episodes
+(Figure 3's protocol, as :func:`pathrl.analysis.evaluation.evaluate_episode`), and returns what
+:func:`pathrl.experiments.exploration.run_online` records. :func:`run` runs the chunks on any env
+of the algorithm (``algo.env``, e.g. :class:`pathrl.rl.fused.unicycle_env.UnicycleTask`), with
+episodes of any length, and returns each finished episode's return, length and end. The same
+seed gives the same run.
 """
 
 from __future__ import annotations
@@ -108,3 +111,86 @@ def train(algo: FusedAlgorithm, seed: int, steps: int, eval_episodes=(), progres
         "compile_seconds": compile_seconds,
         "carry": carry,
     }
+
+
+def episodes(rewards, ends) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The finished episodes of a run's per-step ``rewards`` and ``ends`` (terminated or
+    truncated): their returns (float64), lengths and the step (counted from 1)
+    each ended at, as SB3's ``Monitor`` records them; an episode still running is left out."""
+    rewards, ends = np.asarray(rewards, np.float64), np.asarray(ends, bool)
+    stop = np.flatnonzero(ends) + 1
+    start = np.concatenate([[0], stop[:-1]])
+    returns = np.add.reduceat(rewards[: stop[-1]], start) if len(stop) else np.zeros(0)
+    return returns, stop - start, stop
+
+
+def run(algo: FusedAlgorithm, seed: int, steps: int, chunk_steps: int | None = None, on_chunk=None,
+        progress: bool = False, desc: str | None = None) -> dict:
+    """Train ``algo`` on its env for ``steps`` env steps from ``seed``, in compiled chunks of
+    ``chunk_steps`` (default: all of them; a last, shorter chunk compiles once more).
+    ``on_chunk(carry, steps_done)`` is called after each chunk, e.g. to evaluate the policy at an
+    epoch's end (it sees the policy SB3's callbacks see at that step, module docstring).
+
+    Returns ``episode_returns`` (float64), ``episode_lengths`` and ``episode_ends`` (int64; the step
+    each finished episode ended at, counted from 1), ``stop_iters`` (Spinning Up's PPO: the policy
+    step each update stopped at, as :attr:`pathrl.rl.spinning_up.SpinningUpPPO.stop_iters`; else
+    empty), ``compile_seconds`` (the first chunk's wall time, its compilation included),
+    ``seconds`` and ``cpu_seconds`` (the whole run, ``on_chunk`` left out) and the final ``carry``.
+    """
+    import jax  # one thread: importing pathrl.rl.fused (this package) set XLA's flags
+    from tqdm.auto import tqdm
+
+    steps = int(steps)
+    if steps < 1:
+        raise ValueError(f"steps must be >= 1, got {steps}")
+    seg = steps if chunk_steps is None else max(1, min(int(chunk_steps), steps))
+
+    def compiled(length):
+        @jax.jit
+        def chunk(carry):
+            def body(c, _):
+                c, tr = algo.step(c)
+                stop = getattr(c, "stop_iter", None)
+                return c, (tr.reward, tr.terminated | tr.truncated, getattr(c, "n_updates", None), stop)
+
+            return jax.lax.scan(body, carry, None, length=length)
+
+        return chunk
+
+    chunks = {seg: compiled(seg)}
+    carry = algo.init(jax.random.PRNGKey(seed))
+    rewards, ends, updates, stops = [], [], [], []
+    t0, c0 = time.perf_counter(), time.process_time()
+    compile_seconds, spent, cpu_spent, done = 0.0, 0.0, 0.0, 0
+    with tqdm(total=steps, desc=desc or f"{algo.name} (fused)", unit="step", disable=not progress,
+              dynamic_ncols=True) as bar:
+        while done < steps:
+            n = min(seg, steps - done)
+            if n not in chunks:
+                chunks[n] = compiled(n)
+            carry, (r, e, u, st) = chunks[n](carry)
+            rewards.append(np.asarray(r, np.float64))
+            ends.append(np.asarray(e, bool))
+            if u is not None and st is not None:
+                updates.append(np.asarray(u))
+                stops.append(np.asarray(st))
+            if done == 0:
+                compile_seconds = time.perf_counter() - t0
+            done += n
+            bar.update(n)
+            if on_chunk is not None:
+                spent += time.perf_counter() - t0
+                cpu_spent += time.process_time() - c0
+                on_chunk(carry, done)
+                t0, c0 = time.perf_counter(), time.process_time()
+    spent += time.perf_counter() - t0
+    cpu_spent += time.process_time() - c0
+    returns, lengths, stop = episodes(np.concatenate(rewards), np.concatenate(ends))
+    stop_iters = np.zeros(0, np.int16)
+    if stops:
+        u, st = np.concatenate(updates), np.concatenate(stops)
+        new = np.flatnonzero(np.diff(np.concatenate([[0], u])) > 0)  # the steps that began with an update
+        stop_iters = st[new].astype(np.int16) if (st[new] >= 0).all() else stop_iters
+    return {"episode_returns": returns, "episode_lengths": lengths, "episode_ends": stop,
+            "stop_iters": stop_iters, "compile_seconds": compile_seconds, "seconds": spent,
+            "cpu_seconds": cpu_spent, "carry": carry}

@@ -56,7 +56,7 @@ import jax.numpy as jnp
 import optax
 
 from pathrl.rl.fused import env as fenv
-from pathrl.rl.fused.nets import adam_step, mlp, mlp_init, orthogonal_init, torch_adam
+from pathrl.rl.fused.nets import adam_step, mlp, mlp_init, orthogonal_init, torch_adam, torch_linear_init
 
 _ACTIVATIONS = {"tanh": jax.nn.tanh, "relu": jax.nn.relu}
 _TORCH_ACTIVATIONS = {"Tanh": "tanh", "ReLU": "relu"}  # torch.nn class name -> ours
@@ -157,10 +157,25 @@ class PPO:
                 "max_grad_norm", "gae_lambda", "clip_range", "clip_range_vf", "normalize_advantage")
 
     @classmethod
-    def from_preset(cls, kwargs: dict, exploring_starts: bool = False, timeout_as_terminal: bool = False) -> PPO:
-        """The dataclass of SB3 ``PPO(**kwargs)``; a key or value it cannot express raises ``ValueError``."""
-        fields = {}
-        for k, v in kwargs.items():
+    def from_preset(cls, kwargs: dict, exploring_starts: bool = False, timeout_as_terminal: bool = False,
+                    env=None) -> PPO:
+        """The dataclass of SB3 ``PPO(**kwargs)``, or with ``cls=SpinningUpPPO`` (the ``"spinning_up"``
+        preset) :meth:`SpinningUpPPO.from_preset`'s; a setting left out takes SB3's default
+        (:func:`~pathrl.rl.fused.presets.sb3_defaults`: ``"path_following"`` is SB3's PPO with ReLU
+        networks), not the ``"sb2"`` one of the dataclass. A key or value it cannot express raises
+        ``ValueError``."""
+        from stable_baselines3 import PPO as SB3PPO
+
+        from pathrl.rl import spinning_up
+        from pathrl.rl.fused.presets import sb3_defaults
+
+        kwargs = dict(kwargs)
+        if kwargs.get("cls", SB3PPO) is spinning_up.SpinningUpPPO:
+            return SpinningUpPPO.from_preset(kwargs, exploring_starts, timeout_as_terminal, env)
+        if kwargs.pop("cls", SB3PPO) is not SB3PPO:
+            raise ValueError("PPO.from_preset: cls must be SB3's PPO or pathrl.rl.spinning_up.SpinningUpPPO")
+        fields = {"env": env}
+        for k, v in {**sb3_defaults(SB3PPO, cls._SCALARS), **kwargs}.items():
             if k == "policy_kwargs":
                 fields.update(cls._policy_fields(v or {}))
             elif k not in cls._SCALARS:
@@ -318,3 +333,184 @@ class PPO:
                (tr.terminated | tr.truncated).astype(jnp.float32), value, _log_prob(mean, log_std, action))
         rollout = Rollout(*(buf.at[pos].set(x) for buf, x in zip(carry.rollout, row)))
         return Carry(params, opt_state, env, rollout, pos + 1, n_updates, key, stop_iter), tr
+
+
+@dataclass(frozen=True)
+class SpinningUpPPO(PPO):
+    """:class:`pathrl.rl.spinning_up.SpinningUpPPO` (Spinning Up's PPO update on SB3, which the
+    committed path-following results ran), with the ``"spinning_up"`` preset's settings as its
+    defaults; each cites ``openai/spinningup`` at commit 038665d, ``spinup/algos/pytorch/ppo/ppo.py``
+    (``core.py`` for the networks), as :data:`pathrl.rl.agents.PRESETS` does.
+
+    The update (:meth:`update`, SpinningUpPPO.train, ``ppo.py`` lines 254-292): advantages by
+    GAE-lambda normalised over the whole epoch with the population std (line 80), value targets the
+    rewards-to-go (GAE with lambda 1, :class:`~pathrl.rl.spinning_up.RewardToGoBuffer`: SB3's
+    bootstrap at a time limit and at the rollout's end); then up to ``train_pi_iters`` full-batch
+    Adam steps of the clipped surrogate on the policy (mean layers and log-std) at ``pi_lr``,
+    stopping before the step whose approximate KL ``mean(logp_old - logp)`` exceeds
+    ``1.5 target_kl`` (line 269); then ``train_v_iters`` full-batch Adam steps of the value MSE at
+    ``vf_lr``, whatever the policy did. Two Adam optimisers with torch's defaults (eps 1e-8,
+    lines 251-252), kept across updates; no entropy bonus, no value clipping, no gradient clipping.
+    ``n_epochs``, ``learning_rate``, ``ent_coef``, ``vf_coef``, ``max_grad_norm`` and
+    ``clip_range_vf`` are unused, as on SB3. The rollout is SB3's (:meth:`PPO.step`): the action
+    sampled unclipped, ``gamma V(terminal obs)`` added at a truncation.
+
+    ``carry.stop_iter`` is the last update's stop as SpinningUpPPO's ``stop_iters`` records it:
+    the index of the step the KL stopped, or ``train_pi_iters - 1`` when none did.
+    """
+
+    n_steps: int = 4000  # ppo.py l.89 steps_per_epoch=4000: one rollout per epoch (one env)
+    batch_size: int = 4000  # l.254-284: every step takes the whole epoch (equals n_steps; from_preset sets it)
+    gamma: float = 0.99  # l.89 gamma=0.99
+    clip_range: float = 0.2  # l.89 clip_ratio=0.2
+    gae_lambda: float = 0.97  # l.90 lam=0.97 (advantages, l.64; value targets are rewards-to-go, l.67)
+    ent_coef: float = 0.0  # unused: no entropy bonus in loss_pi (l.234)
+    clip_range_vf: float | None = None  # unused: the value loss is a plain MSE (l.248)
+    log_std_init: float = -0.5  # core.py l.84 log_std = -0.5, state-independent
+    pi_arch: tuple[int, ...] = (64, 64)  # core.py l.112 hidden_sizes=(64, 64), separate pi and v
+    vf_arch: tuple[int, ...] = (64, 64)
+    activation: str = "tanh"  # core.py l.112 activation=nn.Tanh (mlp output: identity)
+    pi_lr: float = 3e-4  # l.89 pi_lr=3e-4 (own Adam, l.251)
+    vf_lr: float = 1e-3  # l.90 vf_lr=1e-3 (own Adam, l.252)
+    train_pi_iters: int = 80  # l.90 train_pi_iters=80 full-batch steps
+    train_v_iters: int = 80  # l.90 train_v_iters=80, not cut by the KL stop
+    target_kl: float = 0.01  # l.91 target_kl=0.01, stop when KL > 1.5 target_kl (l.269)
+    ortho_init: bool = False  # core.py: PyTorch's default nn.Linear init (SB3's ortho_init=False)
+
+    def __post_init__(self):
+        super().__post_init__()
+        if self.batch_size != self.n_steps:
+            raise ValueError(f"SpinningUpPPO steps on the whole epoch: batch_size must equal n_steps={self.n_steps}, "
+                             f"got {self.batch_size}")
+        if not self.normalize_advantage:
+            raise ValueError("SpinningUpPPO always normalises the advantages (ppo.py l.80): normalize_advantage=False "
+                             "cannot be expressed")
+        if self.train_pi_iters < 1 or self.train_v_iters < 0:
+            raise ValueError(f"train_pi_iters must be >= 1 and train_v_iters >= 0, got {self.train_pi_iters}, "
+                             f"{self.train_v_iters}")
+
+    _SU_SCALARS = ("pi_lr", "vf_lr", "train_pi_iters", "train_v_iters", "target_kl")
+
+    @classmethod
+    def from_preset(cls, kwargs: dict, exploring_starts: bool = False, timeout_as_terminal: bool = False,
+                    env=None) -> SpinningUpPPO:
+        """The dataclass of ``SpinningUpPPO(**kwargs)`` on SB3 (``PRESETS["spinning_up"]["ppo"]`` and
+        its overrides; ``cls`` may name it); a setting left out takes that class's default, as on
+        SB3; a key or value it cannot express raises ``ValueError``."""
+        from pathrl.rl import spinning_up
+        from pathrl.rl.fused.presets import sb3_defaults
+
+        kwargs = dict(kwargs)
+        klass = kwargs.pop("cls", spinning_up.SpinningUpPPO)
+        if klass is not spinning_up.SpinningUpPPO:
+            raise ValueError(f"SpinningUpPPO.from_preset: cls must be pathrl.rl.spinning_up.SpinningUpPPO, got {klass!r}")
+        # unused by SpinningUpPPO.train (batch_size too: it takes the whole rollout, whatever is given)
+        ignored = ("n_epochs", "learning_rate", "vf_coef", "max_grad_norm", "batch_size")
+        fields, su = {}, {k: kwargs.pop(k) for k in cls._SU_SCALARS if k in kwargs}
+        for k in ignored:
+            kwargs.pop(k, None)
+        for k in ("ent_coef", "clip_range_vf"):
+            if k in kwargs:  # unused by SpinningUpPPO.train: kept as given, read nowhere
+                fields[k] = kwargs.pop(k)
+        policy = {"ortho_init": True, **(kwargs.pop("policy_kwargs", None) or {})}  # SB3's default: ortho_init=True
+        fields["ortho_init"] = policy.pop("ortho_init")
+        if not isinstance(fields["ortho_init"], bool):
+            raise ValueError(f"SpinningUpPPO.from_preset: ortho_init must be a bool, got {fields['ortho_init']!r}")
+        defaults = {k: v for k, v in sb3_defaults(spinning_up.SpinningUpPPO, (*cls._SCALARS, *cls._SU_SCALARS)).items()
+                    if k not in ignored and k not in ("ent_coef", "clip_range_vf")}
+        for k, v in {**defaults, **kwargs, **su}.items():
+            if k in cls._SU_SCALARS:
+                if callable(v):
+                    raise ValueError(f"SpinningUpPPO.from_preset: {k} must be a constant")
+                fields[k] = v
+            elif k not in cls._SCALARS:
+                raise ValueError(f"SpinningUpPPO.from_preset: unknown key {k!r}; allowed: "
+                                 f"{', '.join((*cls._SCALARS, *cls._SU_SCALARS))}, policy_kwargs, cls")
+            elif callable(v):
+                raise ValueError(f"SpinningUpPPO.from_preset: {k} must be a constant (schedules are not supported)")
+            else:
+                fields[k] = v
+        fields.update(cls._policy_fields(policy))
+        fields["batch_size"] = fields.get("n_steps", cls.n_steps)
+        return cls(exploring_starts=exploring_starts, timeout_as_terminal=timeout_as_terminal, env=env, **fields)
+
+    def to_preset(self) -> dict:
+        """The SB3 ``SpinningUpPPO`` kwargs of these settings (inverse of :meth:`from_preset`)."""
+        from pathrl.rl.spinning_up import SpinningUpPPO as TorchSpinningUpPPO
+
+        kw = super().to_preset()
+        for k in ("n_epochs", "learning_rate", "vf_coef", "max_grad_norm"):
+            del kw[k]
+        kw["policy_kwargs"]["ortho_init"] = self.ortho_init
+        return {"cls": TorchSpinningUpPPO, **kw, **{k: getattr(self, k) for k in self._SU_SCALARS}}
+
+    # -- networks and optimisers ------------------------------------------------------------------
+
+    def _layer_inits(self):
+        if self.ortho_init:
+            return super()._layer_inits()
+        return torch_linear_init, torch_linear_init, torch_linear_init  # nn.Linear's default (core.py)
+
+    def _optimizers(self):
+        """The policy's and the value network's Adam (torch's defaults, ``ppo.py`` lines 251-252)."""
+        return torch_adam(self.pi_lr), torch_adam(self.vf_lr)
+
+    @staticmethod
+    def _split(params):
+        return {"pi": params["pi"], "log_std": params["log_std"]}, {"vf": params["vf"]}
+
+    def _init_opt_state(self, params):
+        (pi_opt, vf_opt), (pi, vf) = self._optimizers(), self._split(params)
+        return {"pi": pi_opt.init(pi), "vf": vf_opt.init(vf)}
+
+    # -- the update -------------------------------------------------------------------------------
+
+    def targets(self, rollout: Rollout, last_value):
+        """``(advantages, returns)``: GAE-lambda's advantages normalised over the epoch with the
+        population std (``ppo.py`` l.64 and 80), and the rewards-to-go (GAE with lambda 1, l.67)."""
+        adv, _ = gae(rollout.reward, rollout.value, rollout.done, last_value, self.gamma, self.gae_lambda)
+        _, ret = gae(rollout.reward, rollout.value, rollout.done, last_value, self.gamma, 1.0)
+        return (adv - adv.mean()) / adv.std(), ret
+
+    def loss_pi(self, pi_params, obs, action, old_log_prob, advantage):
+        """The clipped surrogate (l.229-234) and the approximate KL ``mean(logp_old - logp)`` (l.237)."""
+        log_prob = _log_prob(self.mean(pi_params, obs), pi_params["log_std"], action)
+        ratio = jnp.exp(log_prob - old_log_prob)
+        clipped = jnp.clip(ratio, 1.0 - self.clip_range, 1.0 + self.clip_range)
+        return -jnp.mean(jnp.minimum(ratio * advantage, clipped * advantage)), jnp.mean(old_log_prob - log_prob)
+
+    def update(self, params, opt_state, rollout: Rollout, last_value, key=None):
+        """One of SpinningUpPPO's updates: ``(params, opt_state, stop_iter)`` (``key`` is unused:
+        full batches, no permutation)."""
+        adv, ret = self.targets(rollout, last_value)
+        (pi_opt, vf_opt), (pi, vf) = self._optimizers(), self._split(params)
+        pi_grad = jax.value_and_grad(lambda p: self.loss_pi(p, rollout.obs, rollout.action, rollout.log_prob, adv),
+                                     has_aux=True)
+        limit = 1.5 * self.target_kl
+
+        def pi_cond(c):
+            return (c[2] < self.train_pi_iters) & ~c[3]
+
+        def pi_step(c):  # l.265-275: the KL of the current policy decides before its step
+            p, s, i, _ = c
+            (_, kl), g = pi_grad(p)
+            stop = kl > limit
+            p2, s2 = adam_step(pi_opt, g, s, p)
+            keep = lambda a, b: jnp.where(stop, a, b)  # noqa: E731
+            return jax.tree.map(keep, p, p2), jax.tree.map(keep, s, s2), jnp.where(stop, i, i + 1), stop
+
+        zero = jnp.zeros((), jnp.int32)
+        pi, pi_state, i, _ = jax.lax.while_loop(pi_cond, pi_step, (pi, opt_state["pi"], zero, jnp.zeros((), bool)))
+        stop_iter = jnp.minimum(i, self.train_pi_iters - 1)  # SB3's loop index at the break, or the last
+
+        v_grad = jax.grad(lambda p: jnp.mean((self.value(p, rollout.obs) - ret) ** 2))  # l.248
+
+        def v_step(c, _):  # l.279-284
+            p, s = c
+            return adam_step(vf_opt, v_grad(p), s, p), None
+
+        (vf, vf_state), _ = jax.lax.scan(v_step, (vf, opt_state["vf"]), None, length=self.train_v_iters)
+        return {**pi, **vf}, {"pi": pi_state, "vf": vf_state}, stop_iter.astype(jnp.int32)
+
+    def _update(self, params, opt_state, rollout: Rollout, last_value, key):
+        return self.update(params, opt_state, rollout, last_value, key)

@@ -356,3 +356,76 @@ def step_autoreset(state: EnvState, action, key, table: PathArrays, params: EnvP
     # (under vmap JAX makes it a select); measured on one env, 2.2 us a step against 10 us
     new = jax.lax.cond(tr.terminated | tr.truncated, lambda: reset(key, table, params)[0], lambda: new)
     return new, tr
+
+
+# ---------------------------------------------------------------- the fused algorithms' env
+class TaskState(NamedTuple):
+    """The state :class:`UnicycleTask` steps: the env's ``state``, its observation ``obs`` (kept,
+    not recomputed each step) and ``steps``, the env steps taken (for the curriculum's switch)."""
+
+    state: EnvState
+    obs: jax.Array
+    steps: jax.Array
+
+
+@dataclass(frozen=True, eq=False, repr=False)
+class UnicycleTask:
+    """This env as the fused algorithms take it (their ``env`` argument; the interface of
+    :class:`pathrl.rl.fused.env.DoubleIntegrator`): ``obs_dim``, ``act_dim``, ``reset(key)``,
+    ``obs(state)`` and ``step(state, action, key)``, resetting at either end of an episode as
+    :func:`step_autoreset` (the transition keeps the terminal observation).
+
+    Episodes draw their path from ``table`` (e.g. random polylines); with a ``warmup_table`` and
+    ``warmup_steps`` > 0 from that one (e.g. the line) until ``warmup_steps`` env steps are done,
+    as :class:`pathrl.rl.curriculum.PathCurriculum` on SB3: it switches the sampler after the
+    step that reaches ``warmup_steps``, so an episode that ends at or before that step starts the
+    next one on the warm-up path, and an episode runs on to its end on the path it started on.
+    The two tables need the same number of vertices (:func:`path_table`'s ``max_vertices``).
+    Compared by identity (the tables are arrays), so an algorithm holding it stays hashable."""
+
+    params: EnvParams
+    table: PathArrays
+    warmup_table: PathArrays | None = None
+    warmup_steps: int = 0
+
+    def __post_init__(self):
+        if not isinstance(self.params, EnvParams):
+            raise ValueError(f"params must be an EnvParams (make_params), got {type(self.params).__name__}")
+        if self.warmup_steps < 0:
+            raise ValueError(f"warmup_steps must be >= 0, got {self.warmup_steps}")
+        if self.warmup_steps > 0 and self.warmup_table is None:
+            raise ValueError("warmup_steps > 0 needs a warmup_table")
+        if self.warmup_table is not None and self.warmup_table.points.shape[1:] != self.table.points.shape[1:]:
+            raise ValueError(f"the tables must have the same vertices: warmup_table {self.warmup_table.points.shape[1]}, "
+                             f"table {self.table.points.shape[1]} (path_table's max_vertices)")
+
+    def __repr__(self) -> str:
+        warm = "" if self.warmup_table is None else (f", warmup_table={self.warmup_table.points.shape[0]} paths, "
+                                                      f"warmup_steps={self.warmup_steps}")
+        return f"UnicycleTask({self.params}, table={self.table.points.shape[0]} paths{warm})"
+
+    @property
+    def obs_dim(self) -> int:
+        return self.params.obs_dim
+
+    act_dim = ACT_DIM
+
+    def _reset(self, key, steps):
+        """A fresh episode after ``steps`` env steps: its state and observation."""
+        if self.warmup_steps == 0:
+            return reset(key, self.table, self.params)
+        return jax.lax.cond(steps >= self.warmup_steps, lambda: reset(key, self.table, self.params),
+                            lambda: reset(key, self.warmup_table, self.params))
+
+    def reset(self, key) -> TaskState:
+        state, obs = self._reset(key, jnp.zeros((), jnp.int32))
+        return TaskState(state, obs, jnp.zeros((), jnp.int32))
+
+    def obs(self, state: TaskState) -> jax.Array:
+        return state.obs
+
+    def step(self, state: TaskState, action, key) -> tuple[TaskState, Transition]:
+        new, tr = step(state.state, action, self.params)
+        new, obs = jax.lax.cond(tr.terminated | tr.truncated, lambda: self._reset(key, state.steps),
+                                lambda: (new, tr.next_obs))
+        return TaskState(new, obs, state.steps + 1), tr
