@@ -86,3 +86,23 @@ def test_default_folder_is_the_paper_configurations_else_the_main_results_else_t
     assert pps_budget.budget_folder() == main  # an empty folder of the paper configuration does not count
     shutil.copy(folder / "pps_budget-s00.json", paper)
     assert pps_budget.budget_folder() == paper  # the paper configuration's runs come first
+
+
+def test_the_summary_keeps_held_out_seeds_apart(folder, tmp_path):
+    import shutil
+
+    from pathrl.experiments.exploration_ablations import BUDGET_CHOSEN_ON
+
+    seed = max(BUDGET_CHOSEN_ON) + 1  # a seed the budget was not chosen on
+    for p in folder.glob("pps_budget-s00.*"):  # the json (and an npz, if the run stored arrays)
+        shutil.copy(p, tmp_path)
+        shutil.copy(p, tmp_path / f"pps_budget-s{seed:02d}{p.suffix}")
+    data = json.loads((folder / "pps_budget-s00.json").read_text())
+    data["seed"] = seed
+    (tmp_path / f"pps_budget-s{seed:02d}.json").write_text(json.dumps(data))
+    text = pps_budget.budget_study(tmp_path).summary()
+    assert f"seeds 0, {seed}" in text
+    assert "seeds 0, where the budget of 300,000 was chosen:" in text
+    assert f"held-out seeds {seed}, the test of that choice:" in text
+    assert text.count("score median") == 4 + 3 + 3  # all seeds with the rule, then each group's three budgets
+    assert pps_budget.budget_study(folder).summary().count("held-out") == 0  # only chosen seeds: no split

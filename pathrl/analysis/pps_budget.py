@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
+from pathrl.experiments.exploration_ablations import BUDGET_CHOSEN_ON as SELECTED_ON
 from pathrl.resources import missing_results, results_dir, results_root
 
 #: The ablation's folder under the results folder.
@@ -89,17 +90,36 @@ class BudgetStudy:
         if not self.runs:
             return (missing_results(_shown(self.folder), "runs of the ablation pps_budget (PPS's critic against its gradient "
                                     "budget)", COMMAND) + "; this cell draws them once they are committed")
-        seeds = ", ".join(str(r["seed"]) for r in self.runs)
+        seeds = _seed_span([r["seed"] for r in self.runs])
         lines = [f"{len(self.runs)} run(s) of PPS (seeds {seeds}), trained offline to {max(self.budgets):,} gradient "
                  f"steps on trees of {self.runs[0]['steps']:,} transitions ({self.runs[0].get('backend', '?')}), "
                  f"in {_shown(self.folder)}:"]
-        for b in self.budgets:
-            picks = [r["scores"][str(b)] for r in self.runs if str(b) in r["scores"]]
-            lines.append("  " + _row(f"{b:,} steps", picks))
-        rule = [r["rule_score"] for r in self.runs]
-        stops = ", ".join(f"{r['rule_step']:,}" for r in self.runs)
-        lines.append("  " + _row(f"the budget rule's stop ({stops})", rule))
+        lines += self._rows(self.runs, rule=True)
+        chosen = [r for r in self.runs if r["seed"] in SELECTED_ON]
+        held = [r for r in self.runs if r["seed"] not in SELECTED_ON]
+        if chosen and held:  # the budget of 3e5 was read off some seeds: the others test it
+            lines.append(f"seeds {_seed_span([r['seed'] for r in chosen])}, where the budget of 300,000 was chosen:")
+            lines += self._rows(chosen)
+            lines.append(f"held-out seeds {_seed_span([r['seed'] for r in held])}, the test of that choice:")
+            lines += self._rows(held)
         return "\n".join(lines)
+
+    def _rows(self, runs, rule: bool = False) -> list[str]:
+        out = []
+        for b in self.budgets:
+            picks = [r["scores"][str(b)] for r in runs if str(b) in r["scores"]]
+            if picks:
+                out.append("  " + _row(f"{b:,} steps", picks))
+        if rule:
+            stops = ", ".join(f"{r['rule_step']:,}" for r in runs)
+            out.append("  " + _row(f"the budget rule's stop ({stops})", [r["rule_score"] for r in runs]))
+        return out
+
+
+def _seed_span(seeds) -> str:
+    seeds = sorted(seeds)
+    return f"{seeds[0]}-{seeds[-1]}" if seeds == list(range(seeds[0], seeds[-1] + 1)) and len(seeds) > 2 else \
+        ", ".join(map(str, seeds))
 
 
 def _shown(folder: Path) -> Path:

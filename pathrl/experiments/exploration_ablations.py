@@ -40,6 +40,9 @@ from pathrl.resources import relative_to_cwd
 
 #: The discount of the SB2 SAC settings, for the Monte-Carlo return the critic is compared with.
 GAMMA = 0.99
+#: The seeds on which the PPS budget of 3e5 gradient steps was chosen (the ``pps_budget`` sweep of
+#: session 9): later seeds are its held-out test, reported apart.
+BUDGET_CHOSEN_ON = range(11)
 #: Steps of the rollout whose discounted return the critic's Q(s0) is compared with (0.99^1000 ~ 4e-5).
 MC_STEPS = 1000
 
@@ -95,7 +98,7 @@ ABLATIONS: dict[str, Ablation] = {
             "the critic undertrained? The budget of 3e5 was chosen on seeds 0-10 (the one budget whose lead over SAC "
             "excluded 0 there), so seeds from 11 on are its held-out test, reported apart.",
             (Variant("pps_budget", "PPS, budget sweep", ("pps", False), {}, "pathrl.experiments.exploration_ablations:run_pps_budget"),),
-            extra={"selected_on": range(11)},
+            extra={"selected_on": BUDGET_CHOSEN_ON},
         ),
         Ablation(
             "ddpg_obs_clip",
