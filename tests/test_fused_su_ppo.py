@@ -41,9 +41,10 @@ def _layers(policy):
             lin(policy.mlp_extractor.value_net) + [policy.value_net])
 
 
-def _sb3(algo, carry, params=None, **overrides):
+def _sb3(algo, carry, params=None, dtype=th.float32, **overrides):
     """SB3's SpinningUpPPO at the preset (with ``overrides``), holding ``params`` (default: the
-    carry's) and the carry's rollout, its returns and advantages computed by its own buffer."""
+    carry's) and the carry's rollout, its returns and advantages computed by its own buffer, in
+    ``dtype``."""
     from stable_baselines3.common.logger import Logger
 
     from pathrl.envs.unicycle import UnicyclePathEnv
@@ -53,6 +54,7 @@ def _sb3(algo, carry, params=None, **overrides):
     model.set_logger(Logger(None, []))
     params = carry.params if params is None else params
     pi_layers, vf_layers = _layers(model.policy)
+    model.policy.to(dtype)  # the same Parameter objects: the optimisers keep them
     with th.no_grad():
         for layers, ps in ((pi_layers, params["pi"]), (vf_layers, params["vf"])):
             for lin, (w, b) in zip(layers, ps, strict=True):
@@ -62,12 +64,14 @@ def _sb3(algo, carry, params=None, **overrides):
     ro, buf = carry.rollout, model.rollout_buffer
     done = np.asarray(ro.done)
     buf.reset()
-    buf.observations[:] = np.asarray(ro.obs)[:, None]
-    buf.actions[:] = np.asarray(ro.action)[:, None]
-    buf.rewards[:] = np.asarray(ro.reward)[:, None]
-    buf.episode_starts[:] = np.concatenate([[1.0], done[:-1]])[:, None]  # SB3 marks the step after an end
-    buf.values[:] = np.asarray(ro.value)[:, None]
-    buf.log_probs[:] = np.asarray(ro.log_prob)[:, None]
+    f = th.empty((), dtype=dtype).numpy().dtype
+    buf.observations = np.asarray(ro.obs, f)[:, None]
+    buf.actions = np.asarray(ro.action, f)[:, None]
+    buf.rewards = np.asarray(ro.reward, f)[:, None]
+    buf.episode_starts = np.concatenate([[1.0], done[:-1]]).astype(f)[:, None]  # SB3 marks the step after an end
+    buf.values = np.asarray(ro.value, f)[:, None]
+    buf.log_probs = np.asarray(ro.log_prob, f)[:, None]
+    buf.advantages, buf.returns = np.zeros_like(buf.values), np.zeros_like(buf.values)
     buf.pos, buf.full = algo.n_steps, True
     last_value = float(algo.value(carry.params, algo.task.obs(carry.env)))
     buf.compute_returns_and_advantage(th.tensor([[last_value]]), np.array([done[-1]]))
@@ -159,6 +163,25 @@ def test_the_presets_update_agrees_as_far_as_round_off_allows(rollout):
     assert int(stop) == model.stop_iters[-1]
     pi_err, vf_err = _max_error(model, params)
     assert pi_err < 5e-3 and vf_err < 5e-6  # measured 1.0e-3 (the policy moved 2.7e-2) and 1.1e-6
+
+
+def test_the_presets_update_is_spinning_up_ppos_in_float64(rollout, monkeypatch):
+    """The preset's update in float64 on both sides: the same algorithm (measured: the policy to
+    2.8e-10, the clip's edge amplifying float64's round-off as it does float32's, the value
+    network to 6e-13), the ratio at the clip's edge of the float32 case on the same side in both."""
+    algo, carry, _ = rollout
+    monkeypatch.setattr("stable_baselines3.common.policies.preprocess_obs", lambda obs, *a, **k: obs)  # SB3's float32 cast
+    model, last_value = _sb3(algo, carry, dtype=th.float64)
+    model.train()
+    with jax.enable_x64(True):
+        to64 = lambda t: jax.tree.map(lambda x: x.astype(jnp.float64) if x.dtype == jnp.float32 else x, t)  # noqa: E731
+        params = to64(carry.params)
+        opt_state = algo._init_opt_state(params)  # fresh, as SB3's
+        params, _, stop = jax.jit(algo.update)(params, opt_state, to64(carry.rollout), jnp.float64(last_value))
+        assert params["log_std"].dtype == jnp.float64
+        assert int(stop) == model.stop_iters[-1]
+        pi_err, vf_err = _max_error(model, params)
+    assert pi_err < 1e-8 and vf_err < 1e-10, (pi_err, vf_err)
 
 
 @pytest.mark.parametrize("timeout_as_terminal", [False, True])

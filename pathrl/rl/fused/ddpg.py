@@ -1,5 +1,6 @@
 """DDPG (Lillicrap et al. 2016, "Continuous control with deep reinforcement learning") in one
-compiled scan, at the PPS paper's Stable Baselines 2 settings (``PRESETS["sb2"]["ddpg"]``).
+compiled scan, at the PPS paper's Stable Baselines 2 settings (``PRESETS["sb2"]["ddpg"]``, the
+defaults) or the path-following paper's (below).
 
 It mirrors SB3's DDPG, which is SB3's TD3 with ``policy_delay=1``, ``target_policy_noise=0`` and
 one critic (``stable_baselines3/ddpg/ddpg.py``), with :class:`pathrl.rl.agents.SB2DDPG`'s two
@@ -25,6 +26,18 @@ learning rates:
 
 ``tests/test_fused_ddpg.py`` runs three gradient steps here and in ``SB2DDPG.train`` from the same
 weights on the same batches: every parameter agrees to 2e-6.
+
+The path-following paper's presets (``from_preset``, which starts from SB3's defaults): at
+``"spinning_up"`` (Spinning Up's ``ddpg.py``, as :data:`pathrl.rl.agents.PRESETS` cites it) uniform
+actions without noise for ``start_steps=10000`` env steps (:func:`pathrl.rl.spinning_up.with_start_steps`),
+50 gradient steps of batch 100 after every 50 env steps past ``learning_starts=1000``, one learning
+rate 1e-3 for both networks, polyak 0.995 (``tau=0.005``), ``act_noise=0.1``, 256x256 ReLU networks;
+``"path_following"`` is SB3's DDPG with 64x64 networks and the same noise. The env is the
+algorithm's ``env`` (default the double integrator; :class:`pathrl.rl.fused.unicycle_env.UnicycleTask`
+for the path-following paper), whose terminated ends are ``done``. ``tests/test_fused_su_ddpg.py``
+runs one of the spinning_up preset's updates (50 gradient steps) here and in SB3 on unicycle
+transitions: in float64 every parameter agrees to 2.4e-14; in float32 to 1.7e-5 after three steps,
+Adam moving elements of gradient ~1e-9 by round-off of the learning rate's size.
 
 Differences from SB3:
 

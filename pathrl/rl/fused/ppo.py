@@ -26,6 +26,12 @@ In both cases the advantage sum stops at the episode end, as in SB3. Checked onc
 the tests): SB3's ``PPO.train`` given this module's weights, rollout and permutations ends one
 update within 1.5e-7 of :meth:`PPO.update` (the weights moved by about 1e-3).
 
+:class:`SpinningUpPPO` is the path-following paper's PPO (the ``"spinning_up"`` preset, which runs
+:class:`pathrl.rl.spinning_up.SpinningUpPPO` on SB3): the same rollout, Spinning Up's update. The
+env is the algorithm's ``env`` (default the double integrator, :class:`pathrl.rl.fused.env.DoubleIntegrator`;
+:class:`pathrl.rl.fused.unicycle_env.UnicycleTask` for the path-following paper): an episode ends
+at ``terminated`` or ``truncated``, and only a truncation is bootstrapped.
+
 Step order (:mod:`pathrl.rl.fused.loop`): when the rollout holds ``n_steps`` transitions, GAE with
 ``V`` of the current observation and the update run first (``lax.cond``), then act, step, store.
 
