@@ -117,6 +117,18 @@ def test_comparison_names_its_folder_without_this_machines_path(folder, monkeypa
     assert er.load_comparison(".").folder == "results/exploration"
 
 
+def test_the_paper_configuration_and_its_ablations_read_back(tmp_path):
+    comp = er.load_paper_configuration()
+    assert comp.folder == f"results/{er.PAPER_CONFIGURATION}"
+    if not comp.results:
+        pytest.skip("the committed paper configuration is not in this checkout")
+    assert comp.planned == len(comp.results)  # every planned run is committed
+    text = er.ablation_summary("timeout_terminal")
+    assert text.startswith("ablation timeout_terminal, ") and "SAC + ES, time limit bootstrapped: median" in text
+    assert "[" in text  # the intervals
+    assert er.ablation_summary("no_such", folder=tmp_path).startswith("no results of the ablation no_such")
+
+
 def test_load_comparison_of_a_missing_folder(tmp_path):
     comp = er.load_comparison(tmp_path / "nothing")
     assert comp.results == {} and comp.rows == [] and comp.planned is None

@@ -114,16 +114,20 @@ pp.rrt_panel(max_steps, seed=0)
 # %% [markdown]
 # ## 4. The committed full reproduction
 #
-# `pathrl reproduce exploration` reruns the paper: 11 seeds of DDPG, PPO and SAC (Stable Baselines 2 settings, 100-step episodes,
-# $10^5$ env steps) without and with exploring starts (ES), and of PPS (an LQR-RRT of $10^5$ steps, then as many SAC gradient steps
-# on its data as online SAC makes). That takes hours, so the notebook loads its committed results from `results/exploration/`
-# instead of training. The reproduction is resumable and writes each run when it finishes; here is what is there now, and our
+# `pathrl reproduce exploration` reruns the paper: DDPG, PPO and SAC (100-step episodes, $10^5$ env steps) without and with
+# exploring starts (ES), and PPS (an LQR-RRT of $10^5$ steps, then as many SAC gradient steps on its data as online SAC makes).
+# The agents have the settings of the code the paper ran, Stable Baselines 2, each with its source line (`pathrl/rl/agents.py`),
+# including two that no SB3 constructor argument holds: SB2 stored a time-limit end as a terminal state, and its DDPG saw the
+# observation clipped to $\pm 5$ (`pathrl.experiments.exploration.SB2_JOB_SETTINGS`). The notebook loads the committed runs of
+# this paper configuration, `results/exploration-fused/`: the paper's 11 seeds and 11 more, 22 a method, the online runs on the
+# fused JAX backend (SB3's updates compiled into one loop; `results/exploration/backends.md` checks it against SB3), PPS on sbx.
+# (`results/exploration/` keeps the first reproduction, with SB3's handling of time limits.) Here is what is there, and our
 # coverage beside the paper's Table 2 (ours: mean ± standard deviation over the runs, [number of runs]), then the occupancy heatmap
 # of each method: the visits of all its runs summed over the bins of the coverage (empty bins are white). Compare where the deep-RL
 # agents without exploring starts go with where the tree goes.
 
 # %%
-full = exploration_runs.load_comparison()
+full = exploration_runs.load_paper_configuration()
 print(full.status())
 display(pp.coverage_table(full))
 fig = pp.occupancy_figure(full)
@@ -142,11 +146,11 @@ fig
 # episodes end within 0.5 of $G_2$. In the table, "settled by episode" is when a run's learning returns levelled off (the median over
 # its runs; a run of $10^5$ env steps has 1000 training episodes; an agent that has settled at a goal stops exploring), "short of goal" how far from its
 # goal an evaluation episode ends, and "sd within a run" how much a run's 10 evaluation returns differ from each other, that is how
-# much its score depends on where its training stopped. Then the paper's claims, checked on these runs (the same table is `results/exploration/claims.md`);
-# where ours differ from the paper's, `results/exploration/NOTES.md` says where and why, with the measurements. A median of a few
+# much its score depends on where its training stopped. Then the paper's claims, checked on these runs (the same table is `results/exploration-fused/claims.md`);
+# where ours differ from the paper's, `results/exploration-fused/NOTES.md` says where and why, with the ablations that test it. A median of a few
 # runs is itself a noisy number, so each median claim also gives the difference of the two medians with a 95% bootstrap interval
 # (`pathrl.analysis.evaluation.median_difference_interval`: resample each method's runs, recompute the difference, many times). When
-# the interval includes 0, another draw of seeds could reverse the claim. Every run, seed by seed: `results/exploration/runs.md`.
+# the interval includes 0, another draw of seeds could reverse the claim. Every run, seed by seed: `results/exploration-fused/runs.md`.
 
 # %%
 # NBVAL_CHECK_OUTPUT
@@ -241,6 +245,11 @@ else:
 # training once $Q(s_0)$ changes by less than 1% over $10^4$ steps (`pathrl.rl.pps.critic_settled_step`). Two things to read off:
 # does the score rise with the budget (then PPS's $10^5$ steps leave it undertrained), and does the critic's line meet its dots
 # (then the critic knows what its policy earns)?
+#
+# Choosing a budget by looking at scores is a selection, and a selection flatters itself: the best of three budgets on 11 seeds
+# is partly the luck of those seeds. So the runs come in two groups. On seeds 0-10 a budget of $3 \times 10^5$ was the one whose lead
+# over SAC had an interval excluding 0; seeds 11-21 were run afterwards, to test that choice on seeds that chose nothing (a held-out
+# test, as a validation set is in supervised learning). The summary gives each group apart.
 
 # %%
 from pathrl.analysis import pps_budget

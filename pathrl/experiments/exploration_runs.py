@@ -110,6 +110,39 @@ def load_paper_configuration() -> Comparison:
     return load_comparison(results_root() / PAPER_CONFIGURATION)
 
 
+def ablation_summary(name: str, folder=None) -> str:
+    """A few lines on the committed ablation ``name`` of the paper configuration (its
+    ``summary.json``, written by ``pathrl reproduce exploration --ablation NAME``): each variant's
+    median against its control's, with the interval of the difference, and the leads, if any."""
+    import math
+
+    from pathrl.resources import results_root
+
+    folder = Path(folder) if folder is not None else results_root() / PAPER_CONFIGURATION / "ablations" / name
+    try:
+        summary = json.loads((folder / "summary.json").read_text())
+    except (OSError, ValueError):
+        return missing_results(_shown(folder), f"results of the ablation {name}",
+                               f"pathrl reproduce exploration --ablation {name}")
+
+    def num(x):
+        return "-" if x is None or (isinstance(x, float) and math.isnan(x)) else f"{x:.1f}"
+
+    def interval(r):
+        if r.get("difference") is None:
+            return "-"
+        return f"{r['difference']:+.1f}" + ("" if r.get("low") is None else f" [{r['low']:+.1f}, {r['high']:+.1f}]")
+
+    lines = [f"ablation {name}, {summary.get('seeds')} seeds ({_shown(folder)}):"]
+    for r in summary.get("rows", []):
+        lines.append(f"  {r['variant']}: median {num(r.get('median'))} over {r.get('runs')} runs against "
+                     f"{r['control']} {num(r.get('control_median'))}: {interval(r)}")
+    for r in summary.get("leads", []):
+        lines.append(f"  lead of {r['variant']} over {r['over']} ({num(r.get('other_median'))}): {interval(r)}, "
+                     f"{r['verdict']}")
+    return "\n".join(lines)
+
+
 def _shown(folder: Path) -> str:
     """``folder`` as a reader should see it: relative to the repository (``results/exploration``)
     when it is inside it, so tables and figure titles do not carry one machine's absolute path."""
