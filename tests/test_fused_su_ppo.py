@@ -258,3 +258,27 @@ def test_a_short_training_on_the_unicycle_env_runs_and_is_deterministic():
     assert np.isfinite(a["episode_returns"]).all() and (a["episode_lengths"] <= 400).all()
     action, _ = a["policy"].predict(np.zeros(2, np.float32))
     assert action.shape == (2,) and np.abs(action).max() <= 1.0
+
+
+def test_the_warm_up_paths_until_warmup_steps_then_the_table():
+    """PathCurriculum's switch: an episode ending at or before step ``warmup_steps`` (counted from
+    1) restarts on the warm-up path, a later one on the table's."""
+    from pathrl.rl.fused.path_following import make_task
+
+    task = make_task(ENV, warmup_steps=300, warmup_path="line", n_paths=5)
+    line_length = float(task.warmup_table.length[0])
+    assert not np.isclose(np.asarray(task.table.length), line_length).any()
+
+    def body(c, k):
+        k_act, k_env = jax.random.split(k)
+        c, tr = task.step(c, jax.random.uniform(k_act, (2,), minval=-1.0, maxval=1.0), k_env)
+        return c, (tr.terminated | tr.truncated, c.state.path.length)
+
+    _, (ends, length) = jax.jit(lambda c, ks: jax.lax.scan(body, c, ks))(
+        task.reset(jax.random.PRNGKey(0)), jax.random.split(jax.random.PRNGKey(1), 800))
+    ends, length = np.asarray(ends), np.asarray(length)
+    assert np.isclose(length[0], line_length)
+    steps = np.flatnonzero(ends) + 1  # the step (from 1) each episode ended at
+    assert (steps <= 300).sum() >= 2 and (steps > 300).sum() >= 2
+    for n in steps[steps < 800]:
+        assert np.isclose(length[n - 1], line_length) == (n <= 300), n  # the path the next episode runs on
