@@ -211,3 +211,36 @@ def test_a_short_training_on_the_unicycle_env_runs_and_is_deterministic():
     assert len(a["episode_returns"]) >= 3 and a["episode_lengths"].sum() == a["episode_ends"][-1] <= 800
     action, _ = a["policy"].predict(np.zeros(2, np.float32))
     assert action.shape == (2,) and np.abs(action).max() <= 1.0
+    obs = np.random.default_rng(0).uniform(-3.0, 3.0, (5, 2)).astype(np.float32)  # SB3's predict: clipped act
+    want = np.clip(np.asarray(a["algo"].act(a["carry"], obs)), -1.0, 1.0)
+    np.testing.assert_allclose(a["policy"].predict(obs)[0], want, rtol=0, atol=1e-6)
+
+
+def test_episode_records_are_the_epoch_reward_recorders():
+    """:func:`episode_records` of a fused run, against SB3's EpochRewardRecorder fed the same
+    steps (rewards, ends and infos) through its ``_on_step``; on the penalty exit rule, so that
+    ``eq9_reward_per_step`` differs from ``reward_per_step``."""
+    from types import SimpleNamespace
+
+    from pathrl.analysis.path_metrics import EpochRewardRecorder
+    from pathrl.rl.fused.path_following import episode_records, train
+
+    r = train("ddpg", "spinning_up", dict(lookahead=0.3, on_leave="penalty", gamma=0.99, max_episode_steps=100),
+              seed=2, steps=600, n_paths=20, **SHORT)
+    recorder = EpochRewardRecorder(200)
+    recorder.model = SimpleNamespace(get_env=lambda: SimpleNamespace(num_envs=1))  # one env, as train_run's
+    recorder._on_training_start()
+    ends = np.zeros(600, bool)
+    ends[r["episode_ends"] - 1] = True
+    for t in range(600):
+        info = {k: v[t].item() for k, v in r["infos"].items()}
+        recorder.locals = dict(rewards=np.array([r["rewards"][t]]), dones=np.array([ends[t]]), infos=[info])
+        recorder.num_timesteps = t + 1
+        recorder._on_step()
+    ours = episode_records(r)
+    assert len(ours) == len(recorder.episodes) >= 5 and any(e["left_field"] for e in ours)
+    for mine, theirs in zip(ours, recorder.episodes, strict=True):
+        assert mine.keys() == theirs.keys()
+        for k in mine:
+            assert mine[k] == pytest.approx(theirs[k], rel=1e-9, abs=1e-9), k
+    assert any(e["eq9_reward_per_step"] != e["reward_per_step"] for e in ours)

@@ -258,6 +258,9 @@ def test_a_short_training_on_the_unicycle_env_runs_and_is_deterministic():
     assert np.isfinite(a["episode_returns"]).all() and (a["episode_lengths"] <= 400).all()
     action, _ = a["policy"].predict(np.zeros(2, np.float32))
     assert action.shape == (2,) and np.abs(action).max() <= 1.0
+    obs = np.random.default_rng(0).uniform(-3.0, 3.0, (5, 2)).astype(np.float32)  # SB3's predict: clipped act
+    want = np.clip(np.asarray(a["algo"].act(a["carry"], obs)), -1.0, 1.0)
+    np.testing.assert_allclose(a["policy"].predict(obs)[0], want, rtol=0, atol=1e-6)
 
 
 def test_the_warm_up_paths_until_warmup_steps_then_the_table():

@@ -134,7 +134,8 @@ def run(algo: FusedAlgorithm, seed: int, steps: int, chunk_steps: int | None = N
     Returns ``episode_returns`` (float64), ``episode_lengths`` and ``episode_ends`` (int64; the step
     each finished episode ended at, counted from 1), ``stop_iters`` (Spinning Up's PPO: the policy
     step each update stopped at, as :attr:`pathrl.rl.spinning_up.SpinningUpPPO.stop_iters`; else
-    empty), ``compile_seconds`` (the first chunk's wall time, its compilation included),
+    empty), ``rewards`` (float64, every step's) and ``infos`` (the env's per-step ``info`` fields as
+    arrays, if its transitions carry one; else empty), ``compile_seconds`` (the first chunk's wall time, its compilation included),
     ``seconds`` and ``cpu_seconds`` (the whole run, ``on_chunk`` left out) and the final ``carry``.
     """
     import jax  # one thread: importing pathrl.rl.fused (this package) set XLA's flags
@@ -151,7 +152,8 @@ def run(algo: FusedAlgorithm, seed: int, steps: int, chunk_steps: int | None = N
             def body(c, _):
                 c, tr = algo.step(c)
                 stop = getattr(c, "stop_iter", None)
-                return c, (tr.reward, tr.terminated | tr.truncated, getattr(c, "n_updates", None), stop)
+                info = getattr(tr, "info", None)  # the unicycle env's Info, per step
+                return c, (tr.reward, tr.terminated | tr.truncated, getattr(c, "n_updates", None), stop, info)
 
             return jax.lax.scan(body, carry, None, length=length)
 
@@ -159,7 +161,7 @@ def run(algo: FusedAlgorithm, seed: int, steps: int, chunk_steps: int | None = N
 
     chunks = {seg: compiled(seg)}
     carry = algo.init(jax.random.PRNGKey(seed))
-    rewards, ends, updates, stops = [], [], [], []
+    rewards, ends, updates, stops, infos = [], [], [], [], []
     t0, c0 = time.perf_counter(), time.process_time()
     compile_seconds, spent, cpu_spent, done = 0.0, 0.0, 0.0, 0
     with tqdm(total=steps, desc=desc or f"{algo.name} (fused)", unit="step", disable=not progress,
@@ -168,9 +170,11 @@ def run(algo: FusedAlgorithm, seed: int, steps: int, chunk_steps: int | None = N
             n = min(seg, steps - done)
             if n not in chunks:
                 chunks[n] = compiled(n)
-            carry, (r, e, u, st) = chunks[n](carry)
+            carry, (r, e, u, st, info) = chunks[n](carry)
             rewards.append(np.asarray(r, np.float64))
             ends.append(np.asarray(e, bool))
+            if info is not None:
+                infos.append({k: np.asarray(v) for k, v in info._asdict().items()})
             if u is not None and st is not None:
                 updates.append(np.asarray(u))
                 stops.append(np.asarray(st))
@@ -191,6 +195,7 @@ def run(algo: FusedAlgorithm, seed: int, steps: int, chunk_steps: int | None = N
         u, st = np.concatenate(updates), np.concatenate(stops)
         new = np.flatnonzero(np.diff(np.concatenate([[0], u])) > 0)  # the steps that began with an update
         stop_iters = st[new].astype(np.int16) if (st[new] >= 0).all() else stop_iters
+    info = {k: np.concatenate([i[k] for i in infos]) for k in infos[0]} if infos else {}
     return {"episode_returns": returns, "episode_lengths": lengths, "episode_ends": stop,
-            "stop_iters": stop_iters, "compile_seconds": compile_seconds, "seconds": spent,
+            "stop_iters": stop_iters, "rewards": np.concatenate(rewards), "infos": info, "compile_seconds": compile_seconds, "seconds": spent,
             "cpu_seconds": cpu_spent, "carry": carry}

@@ -9,7 +9,18 @@ for the first ``warmup_steps`` env steps and random polylines after them (as
 :data:`pathrl.rl.agents.PRESETS` (:data:`pathrl.rl.fused.PRESETS`: "spinning_up", which the
 committed results ran, or "path_following", SB3's defaults). It returns the trained policy's
 parameters, a ``predict`` for :func:`pathrl.analysis.path_metrics.evaluate`, and each finished
-training episode's return and length.
+training episode's return and length; :func:`episode_records` turns them into
+:class:`~pathrl.analysis.path_metrics.EpochRewardRecorder`'s records (Fig. 3's curve), and
+``chunk_steps=steps_per_epoch`` with ``on_chunk`` evaluates after each epoch, as
+:class:`~pathrl.analysis.path_metrics.EpochEvaluator` does on SB3.
+
+Measured on this machine (2026-12-22, one thread, nice 19 beside other jobs; CPU time, one run
+each, the "spinning_up" preset with the paper's 64x64 ReLU networks, ``on_leave="penalty"``):
+PPO 0.089 ms an env step past compilation (SB3: 0.69 ms, 7.7x) and about 2.5 s for the first
+8000 steps with the compilation; DDPG 0.29 ms an env step while training every step (SB3: 2.6 ms
+averaged over 4000 steps of which 1000 do not train, about 3.4 ms a training step, 12x), 7 s for
+the first 4000 with the compilation. At the preset's own 256x256 DDPG networks the arithmetic
+dominates: 2.5 ms a training step against SB3's 5.0 ms averaged (about 6.5 a training step).
 
 Differences from the SB3 run (beside those of the algorithms, :mod:`pathrl.rl.fused.ppo` and
 :mod:`pathrl.rl.fused.ddpg`, and of the env, :mod:`pathrl.rl.fused.unicycle_env`):
@@ -31,23 +42,60 @@ from pathrl.rl import fused
 from pathrl.rl.fused import unicycle_env as fu
 from pathrl.rl.fused.loop import run
 
+_ACT: dict = {}  # algo -> its deterministic action of (policy params, obs), compiled once per algo
+
+
+def _act(algo):
+    if algo not in _ACT:
+        import jax
+
+        from pathrl.rl.fused.ppo import PPO
+
+        _ACT[algo] = jax.jit(algo.mean if isinstance(algo, PPO) else algo.pi)
+    return _ACT[algo]
+
 
 class Policy:
     """SB3's ``predict`` (deterministic) over a fused algorithm's trained carry: the action mean
-    (PPO) or the actor's output (DDPG), clipped to the action space as SB3's ``predict`` clips."""
+    (PPO) or the actor's output (DDPG), clipped to the action space as SB3's ``predict`` clips.
+    Made at each epoch's end it compiles nothing new: the action is compiled once per algorithm."""
 
     def __init__(self, algo, carry):
-        import jax
-
-        self._act = jax.jit(lambda obs: algo.act(carry, obs))
+        self._fn, self.params = _act(algo), algo.policy_params(carry)
 
     def predict(self, obs, state=None, episode_start=None, deterministic: bool = True):
         import jax.numpy as jnp
 
         if not deterministic:
             raise ValueError("the fused policy predicts deterministic actions only")
-        action = np.asarray(self._act(jnp.asarray(obs, jnp.float32)), dtype=np.float32)
+        action = np.asarray(self._fn(self.params, jnp.asarray(obs, jnp.float32)), dtype=np.float32)
         return np.clip(action, -1.0, 1.0), None
+
+
+def episode_records(result: dict) -> list[dict]:
+    """The training episodes of a :func:`train` result as
+    :class:`pathrl.analysis.path_metrics.EpochRewardRecorder` records them on SB3 (its
+    ``episodes``, with the same keys and formulas: ``end_step``, ``ret``, ``length``,
+    ``reward_per_step``, ``completion``, ``finished``, ``left_field``, ``spin_fraction``, ``turns``,
+    ``wall_fraction``, ``eq9_reward_per_step``), so that a recorder given them
+    (``recorder.episodes = episode_records(result)``) groups them into epochs as it does SB3's."""
+    from pathrl.analysis.path_metrics import SPIN_OMEGA, SPIN_STEP
+
+    info = result["infos"]
+    w, u = info["omega"].astype(np.float64), info["u"].astype(np.float64)
+    spin = (np.abs(w) > SPIN_OMEGA) & (np.abs(u) * 0.1 < SPIN_STEP)  # EpochRewardRecorder._on_step's
+    out = []
+    for end, length, ret in zip(result["episode_ends"], result["episode_lengths"], result["episode_returns"]):
+        a, b, last = end - length, end, end - 1
+        penalty = float(info["leave_reward"][a:b].astype(np.float64).sum())
+        out.append(dict(
+            end_step=int(end), ret=float(ret), length=int(length), reward_per_step=float(ret / length),
+            completion=float(info["completion"][last]), finished=bool(info["finished"][last]),
+            left_field=bool(info["left_field"][last]), spin_fraction=float(spin[a:b].sum() / length),
+            turns=float(abs((w[a:b] * 0.1).sum()) / (2 * np.pi)),
+            wall_fraction=float(info["at_wall"][a:b].sum() / length),
+            eq9_reward_per_step=float((ret - penalty) / length)))
+    return out
 
 
 def make_task(env_kwargs: dict | None = None, warmup_steps: int = 0, warmup_path="line", n_paths: int = 1000,
