@@ -33,7 +33,10 @@ clipped to twice the field's width; the reward of a step is Eq. 9 of the state r
 when the path is finished or the robot left the field ("terminate", "penalty"; with "clamp" it
 is held inside); ``truncated`` at ``max_episode_steps`` unless terminated. :func:`step` does not
 reset; :func:`step_autoreset` does, at either end, as SB3's vectorised env, returning the state
-reached (the terminal observation) in its transition.
+reached (the terminal observation) in its transition. :class:`UnicycleTask` is the env as the fused
+algorithms take it (their ``env``), with a warm-up table before a number of steps
+(:class:`~pathrl.rl.curriculum.PathCurriculum`'s switch); :mod:`pathrl.rl.fused.path_following`
+trains on it.
 
 Differences from the numpy env:
 
