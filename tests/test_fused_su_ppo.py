@@ -285,3 +285,61 @@ def test_the_warm_up_paths_until_warmup_steps_then_the_table():
     assert (steps <= 300).sum() >= 2 and (steps > 300).sum() >= 2
     for n in steps[steps < 800]:
         assert np.isclose(length[n - 1], line_length) == (n <= 300), n  # the path the next episode runs on
+
+
+def test_the_path_following_presets_update_is_sb3s_ppo_in_float64(monkeypatch):
+    """"path_following" (SB3's PPO defaults, ReLU networks): one update (10 epochs of 32
+    minibatches of 64, gradient clipping, one Adam) on a 2048-step unicycle rollout, here and in
+    SB3's ``PPO.train`` with the same permutations, both in float64."""
+    from stable_baselines3.common.logger import Logger
+
+    from pathrl.envs.unicycle import UnicyclePathEnv
+    from pathrl.rl.agents import make_agent
+
+    task = fu.UnicycleTask(fu.make_params(**ENV), fu.path_table("random", 20, seed=0))
+    algo = fused.make("ppo", "path_following", env=task)
+    assert type(algo) is PPO and (algo.n_steps, algo.batch_size, algo.n_epochs, algo.activation) == (2048, 64, 10, "relu")
+
+    def body(c, _):
+        return algo.step(c)[0], None
+
+    carry, _ = jax.jit(lambda c: jax.lax.scan(body, c, None, length=algo.n_steps))(algo.init(jax.random.PRNGKey(1)))
+    last_value = float(algo.value(carry.params, task.obs(carry.env)))
+    key = jax.random.PRNGKey(5)
+    perms = [np.asarray(jax.random.permutation(k, algo.n_steps)) for k in jax.random.split(key, algo.n_epochs)]
+
+    model = make_agent("ppo", UnicyclePathEnv(**ENV), preset="path_following")
+    model.set_logger(Logger(None, []))
+    monkeypatch.setattr("stable_baselines3.common.policies.preprocess_obs", lambda obs, *a, **k: obs)  # SB3's float32 cast
+    model.policy.to(th.float64)
+    pi_layers, vf_layers = _layers(model.policy)
+    with th.no_grad():
+        for layers, ps in ((pi_layers, carry.params["pi"]), (vf_layers, carry.params["vf"])):
+            for lin, (w, b) in zip(layers, ps, strict=True):
+                lin.weight.copy_(th.tensor(np.asarray(w, np.float64).T))
+                lin.bias.copy_(th.tensor(np.asarray(b, np.float64)))
+        model.policy.log_std.copy_(th.tensor(np.asarray(carry.params["log_std"], np.float64)))
+    ro, buf = carry.rollout, model.rollout_buffer
+    done = np.asarray(ro.done)
+    buf.reset()
+    buf.observations, buf.actions = np.asarray(ro.obs, np.float64)[:, None], np.asarray(ro.action, np.float64)[:, None]
+    buf.rewards, buf.values = np.asarray(ro.reward, np.float64)[:, None], np.asarray(ro.value, np.float64)[:, None]
+    buf.log_probs = np.asarray(ro.log_prob, np.float64)[:, None]
+    buf.episode_starts = np.concatenate([[1.0], done[:-1]])[:, None]
+    buf.advantages, buf.returns = np.zeros_like(buf.values), np.zeros_like(buf.values)
+    buf.pos, buf.full = algo.n_steps, True
+    buf.compute_returns_and_advantage(th.tensor([[last_value]], dtype=th.float64), np.array([done[-1]]))
+    it = iter(perms)
+    monkeypatch.setattr(np.random, "permutation", lambda n: next(it))  # RolloutBuffer.get's, one per epoch
+    model.train()
+    monkeypatch.undo()
+
+    with jax.enable_x64(True):
+        to64 = lambda t: jax.tree.map(lambda x: x.astype(jnp.float64) if x.dtype == jnp.float32 else x, t)  # noqa: E731
+        params = to64(carry.params)
+        params, _ = jax.jit(algo.update)(params, algo._init_opt_state(params), to64(ro), jnp.float64(last_value), key)
+        assert params["log_std"].dtype == jnp.float64
+        pi_err, vf_err = _max_error(model, params)
+        moved = max(np.abs(np.asarray(a) - np.asarray(b)).max()
+                    for a, b in zip(jax.tree.leaves(params), jax.tree.leaves(to64(carry.params))))
+    assert pi_err < 1e-8 and vf_err < 1e-8 and moved > 1e-2, (pi_err, vf_err, moved)  # measured 6e-17, 2e-16 (moved 0.15)
