@@ -207,7 +207,9 @@ def test_a_short_training_on_the_unicycle_env_runs_and_is_deterministic():
         np.testing.assert_array_equal(a[k], b[k])
     jax.tree.map(np.testing.assert_array_equal, a["params"], b["params"])
     assert not np.array_equal(a["params"][0][0], c["params"][0][0])
-    assert a["algo"].buffer_size == 800 and int(a["carry"].nets.updates) == 50 * 13  # after 150, ..., 750 steps
+    assert a["algo"].buffer_size == 800 and int(a["carry"].nets.updates) == 50 * 14  # after 150, ..., 800 (finish)
+    d = train("ddpg", "spinning_up", seed=0, finish=False, **dict(kw, steps=801))  # the training step 801 does first
+    jax.tree.map(np.testing.assert_array_equal, a["params"], d["params"])
     assert len(a["episode_returns"]) >= 3 and a["episode_lengths"].sum() == a["episode_ends"][-1] <= 800
     action, _ = a["policy"].predict(np.zeros(2, np.float32))
     assert action.shape == (2,) and np.abs(action).max() <= 1.0

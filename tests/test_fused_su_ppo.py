@@ -253,7 +253,10 @@ def test_a_short_training_on_the_unicycle_env_runs_and_is_deterministic():
         np.testing.assert_array_equal(a[k], b[k])
     jax.tree.map(np.testing.assert_array_equal, a["params"], b["params"])
     assert not np.array_equal(a["params"]["log_std"], c["params"]["log_std"])
-    assert len(a["stop_iters"]) == 2 and int(a["carry"].n_updates) == 2  # the updates after 500 and 1000 steps
+    assert len(a["stop_iters"]) == 3 and int(a["carry"].n_updates) == 3  # after 500, 1000 and (finish) 1500 steps
+    # finish: the update SB3's learn does after the last rollout, the one a next step would do first
+    d = train("ppo", "spinning_up", seed=0, finish=False, **dict(kw, steps=1501))
+    jax.tree.map(np.testing.assert_array_equal, a["params"], d["params"])
     assert len(a["episode_returns"]) >= 3 and a["episode_lengths"].sum() == a["episode_ends"][-1] <= 1500
     assert np.isfinite(a["episode_returns"]).all() and (a["episode_lengths"] <= 400).all()
     action, _ = a["policy"].predict(np.zeros(2, np.float32))

@@ -154,11 +154,21 @@ class DDPG:
                     torch_adam(self.critic_lr).init(critic), zero)
         return Carry(nets, buffer_init(self.buffer_size, task.obs_dim, task.act_dim), task.reset(k_env), zero, key)
 
-    def step(self, carry: Carry):
-        k_train, k_noise, k_warm, k_reset, key = jax.random.split(carry.key, 5)
+    def _due_training(self, carry: Carry, k_train) -> Nets:
+        """The networks after the training due after ``carry.steps`` env steps (SB3's, at the end
+        of a rollout of ``train_freq`` steps past ``learning_starts``), if any."""
         due = (carry.steps > self.learning_starts) & (carry.steps % self.train_freq == 0)
         # only the networks pass through the cond: the training reads the buffer, never writes it
-        nets = jax.lax.cond(due, lambda n: self._train(n, carry.buffer, k_train), lambda n: n, carry.nets)
+        return jax.lax.cond(due, lambda n: self._train(n, carry.buffer, k_train), lambda n: n, carry.nets)
+
+    def finish(self, carry: Carry) -> Carry:
+        """The training SB3's ``learn`` does after its last env step, when one is due then: the
+        next :meth:`step`'s training (the same key), without the step."""
+        return carry._replace(nets=self._due_training(carry, jax.random.split(carry.key, 5)[0]))
+
+    def step(self, carry: Carry):
+        k_train, k_noise, k_warm, k_reset, key = jax.random.split(carry.key, 5)
+        nets = self._due_training(carry, k_train)
         task = self.task
         action = self.pi(nets.actor, task.obs(carry.env))
         warmup = max(self.learning_starts, self.start_steps)

@@ -28,8 +28,8 @@ Differences from the SB3 run (beside those of the algorithms, :mod:`pathrl.rl.fu
 - paths come from tables drawn once (``n_paths`` random polylines from
   ``numpy.random.default_rng(paths_seed)``), where the numpy env draws a new polyline at each
   reset; the start poses from JAX's keys;
-- a run stops at ``steps``: SB3's PPO completes its last rollout (and trains on it), and a DDPG
-  run here does not train after its last step (:mod:`pathrl.rl.fused.loop`).
+- a run stops at ``steps``: SB3's PPO completes its last rollout, past ``steps`` when ``n_steps``
+  does not divide it; here the last rollout is cut, and trained on only when full (``finish``).
 """
 
 from __future__ import annotations
@@ -98,6 +98,10 @@ def episode_records(result: dict) -> list[dict]:
     return out
 
 
+def _updates(carry) -> int:
+    return int(carry.n_updates) if hasattr(carry, "n_updates") else int(carry.nets.updates)
+
+
 def make_task(env_kwargs: dict | None = None, warmup_steps: int = 0, warmup_path="line", n_paths: int = 1000,
               paths_seed: int = 0) -> fu.UnicycleTask:
     """The env of a run: ``UnicyclePathEnv(**env_kwargs)``'s settings
@@ -120,7 +124,7 @@ def make_task(env_kwargs: dict | None = None, warmup_steps: int = 0, warmup_path
 def train(algo: str, preset: str = "spinning_up", env_kwargs: dict | None = None, seed: int = 0,
           steps: int = 40_000, warmup_steps: int = 0, warmup_path="line", n_paths: int = 1000,
           paths_seed: int | None = None, timeout_as_terminal: bool = False, chunk_steps: int | None = None,
-          on_chunk=None, progress: bool = False, **overrides) -> dict:
+          on_chunk=None, progress: bool = False, finish: bool = True, **overrides) -> dict:
     """Train fused ``algo`` ("ppo" or "ddpg") at ``preset`` with ``overrides`` of its SB3
     constructor arguments (as :func:`pathrl.rl.agents.make_agent` takes them, ``policy_kwargs``
     merged into the preset's) for ``steps`` env steps from ``seed``, on the env of
@@ -132,7 +136,11 @@ def train(algo: str, preset: str = "spinning_up", env_kwargs: dict | None = None
     and ``log_std``, DDPG's actor layers), ``policy`` (a :class:`Policy`), ``algo`` (the
     dataclass), ``episode_returns``, ``episode_lengths``, ``episode_ends``, ``stop_iters`` (PPO at
     "spinning_up": the policy step each update stopped at), ``compile_seconds``, ``seconds``,
-    ``cpu_seconds`` and the final ``carry``. The same arguments give the same run.
+    ``cpu_seconds`` and the final ``carry``. The same arguments give the same run. With ``finish``
+    the training due after the last step is done, as SB3's ``learn`` does it (PPO's update of a full
+    last rollout, DDPG's gradient steps at a multiple of ``train_freq``), so that the final policy
+    is the one SB3's run ends with; ``on_chunk`` after the last chunk sees it before, as SB3's
+    callbacks do.
     """
     import jax
 
@@ -146,5 +154,11 @@ def train(algo: str, preset: str = "spinning_up", env_kwargs: dict | None = None
     out = run(model, seed, steps, chunk_steps=chunk_steps, on_chunk=on_chunk, progress=progress,
               desc=f"{algo} {preset} (fused)")
     carry = out["carry"]
+    if finish:  # SB3's learn trains after its last step when it is due (PPO: a full last rollout)
+        before = _updates(carry)
+        carry = jax.jit(model.finish)(carry)
+        if algo == "ppo" and model.__class__.__name__ == "SpinningUpPPO" and _updates(carry) > before:
+            out["stop_iters"] = np.append(out["stop_iters"], np.int16(carry.stop_iter))
+        out["carry"] = carry
     out.update(params=jax.tree.map(np.asarray, model.policy_params(carry)), policy=Policy(model, carry), algo=model)
     return out

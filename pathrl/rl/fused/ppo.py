@@ -314,19 +314,30 @@ class PPO:
         """:meth:`update` and the policy's stop iteration (-1: SB3's update has none)."""
         return *self.update(params, opt_state, rollout, last_value, key), jnp.full((), -1, jnp.int32)
 
-    def step(self, carry: Carry):
-        key, k_update, k_act, k_env = jax.random.split(carry.key, 4)
-        task = self.task
+    def _due_update(self, carry: Carry, k_update):
+        """``(params, opt_state, n_updates, stop_iter, pos)`` after the update due when the rollout
+        is full (GAE with ``V`` of the current observation), if it is."""
         full = carry.pos >= self.n_steps
 
         def train(c):
             params, opt_state, stop = self._update(c.params, c.opt_state, c.rollout,
-                                                   self.value(c.params, task.obs(c.env)), k_update)
+                                                   self.value(c.params, self.task.obs(c.env)), k_update)
             return params, opt_state, c.n_updates + 1, stop
 
         params, opt_state, n_updates, stop_iter = jax.lax.cond(
             full, train, lambda c: (c.params, c.opt_state, c.n_updates, c.stop_iter), carry)
-        pos = jnp.where(full, 0, carry.pos)
+        return params, opt_state, n_updates, stop_iter, jnp.where(full, 0, carry.pos)
+
+    def finish(self, carry: Carry) -> Carry:
+        """The update SB3's ``learn`` does after its last rollout, when the rollout is full then:
+        the next :meth:`step`'s update (the same key), without the step."""
+        params, opt_state, n_updates, stop_iter, pos = self._due_update(carry, jax.random.split(carry.key, 4)[1])
+        return carry._replace(params=params, opt_state=opt_state, n_updates=n_updates, stop_iter=stop_iter, pos=pos)
+
+    def step(self, carry: Carry):
+        key, k_update, k_act, k_env = jax.random.split(carry.key, 4)
+        task = self.task
+        params, opt_state, n_updates, stop_iter, pos = self._due_update(carry, k_update)
 
         obs, log_std = task.obs(carry.env), params["log_std"]
         mean = self.mean(params, obs)
