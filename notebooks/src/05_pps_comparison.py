@@ -209,7 +209,7 @@ pp.temperature_panel()
 # %% [markdown]
 # ### Why an offline critic may be undertrained
 #
-# Why does PPS, which reaches $G_2$, earn less than SAC sitting at $G_1$? Part of the answer is above: its episodes end short
+# Why does PPS, which reaches $G_2$ (worth more), earn hardly more than SAC sitting at $G_1$? Part of the answer is above: its episodes end short
 # of $G_2$. The other part is what offline training does to SAC's critic. PPS learns from a fixed dataset and never acts, so
 # nothing corrects the critic's errors: its soft $Q$ is fitted by bootstrapping on the target $y$ above, on transitions the
 # current policy may never take, and $a'$ is the *current* policy's action at $s'$, which the tree may never have tried. PPS gets as
@@ -261,6 +261,23 @@ if sweep.figure is not None:
     display(sweep.figure)
 
 # %% [markdown]
+# How SB2 stored a time-limit end matters as much. An episode of the double integrator never terminates: it is cut after 100
+# steps. SB2 had one `done` flag, so it stored that cut as a terminal state, and its critics learned that the value after step 100
+# is 0, which is false: the state at the cut has a future. SB3 keeps `truncated` apart and bootstraps there,
+# $y = r + \gamma V(s')$. The ablation `timeout_terminal` makes that one change for each online method (11 seeds a side):
+
+# %%
+print(exploration_runs.ablation_summary("timeout_terminal"))
+
+# %% [markdown]
+# The ablation `pps_ft_bootstrap` puts the two findings together in one PPS variant, on seeds 11-21 that chose neither: $3 \times 10^5$
+# offline gradient steps on the tree, then $10^5$ online steps of fine-tuning that bootstrap at the time limit. It is compared with
+# PPS, with the online methods, and with online SAC bootstrapped for $2 \times 10^5$ steps, the same env interaction:
+
+# %%
+print(exploration_runs.ablation_summary("pps_ft_bootstrap"))
+
+# %% [markdown]
 # Our two extensions of PPS are in `pathrl reproduce exploration --extensions`: "PPS, SB3 nets" trains
 # the offline critic with SB3's bigger networks and batches, and "PPS + fine-tuning" lets it act and correct itself online
 # afterwards (with $10^5$ more env steps, twice the interaction of the others). Each has a control: "SAC, SB3 nets", online
@@ -294,16 +311,17 @@ fig
 # found first. Exploring starts widen the deep-RL agents' data, but they are impractical, even dangerous, on a real robot; a model and
 # a planner give that breadth without resetting the robot anywhere in its state space.
 #
-# What the committed runs add (section 5's verdict and claims): coverage and *where* a policy goes are PPS's, since most PPS runs end at
-# $G_2$ and no run of SAC from $(0, 0)$ does; the *return* is not, at the paper's settings, because PPS's SAC is trained offline on
-# data its policy never collected. Section 6 asked whether that is a matter of budget, and the budget runs answer no: their critic's
-# $Q(s_0)$ levels off within the paper's budget and stays below the return its own policy earns, while the score rises from $10^5$ to
-# $3 \times 10^5$ gradient steps and falls again by $10^6$, and the return of single checkpoints swings between near 0 and about 100
-# all the way. More steps do not make that critic right: nothing in a fixed dataset tells it where it is wrong, which is what online
-# data, or an offline-RL correction that keeps the policy near the data, would do. The runs are a few seeds (the summary says how
-# many): a pattern seen in each, not yet a claim. Exploration decides which goal the data show the learner; the learner still has to
-# learn from them. The extensions test two remedies one at a time against their controls: bigger networks and batches for the
-# offline critic, and online fine-tuning after it.
+# What the committed runs add (section 5's verdict and claims): coverage and *where* a policy goes are PPS's, since about half
+# the PPS runs end at $G_2$ and no run of SAC from $(0, 0)$ does; the *return*, at the paper's settings, beats SAC's only in its
+# estimate, not by an interval that excludes 0. Two causes, each tested on its own. First, how SB2 stored a time-limit end: as a
+# terminal state, which tells every online critic that the state at step 100 has no future; bootstrapping there instead raises
+# the medians of PPO and SAC, with and without exploring starts, by 23 to 61 points, so the paper's ordering owes much to it. Second, PPS's SAC is trained offline
+# on data its policy never collected. More gradient steps move its score, but the budget chosen on seeds 0-10 did not confirm on
+# the held-out seeds 11-21 (its interval reaches 0): nothing in a fixed dataset tells the critic where it is wrong. What does is
+# letting the policy act. PPS with that budget, then online fine-tuning that bootstraps at the time limit, reaches $G_2$ in every
+# held-out run and beats online SAC given the same env interaction, by an interval that excludes 0 (section 6's last summary),
+# though its median stays below 105. Exploration decides which goal the data show the learner; the learner still has to learn
+# from them, and it learns best from data it collects itself.
 #
 # ## Exercises
 #
