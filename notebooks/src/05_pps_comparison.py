@@ -250,6 +250,15 @@ else:
 # is partly the luck of those seeds. So the runs come in two groups. On seeds 0-10 a budget of $3 \times 10^5$ was the one whose lead
 # over SAC had an interval excluding 0; seeds 11-21 were run afterwards, to test that choice on seeds that chose nothing (a held-out
 # test, as a validation set is in supervised learning). The summary gives each group apart.
+#
+# How SB2 stored a time-limit end matters as much. An episode of the double integrator never terminates: it is cut after 100
+# steps. SB2 had one `done` flag, so it stored that cut as a terminal state, and its critics learned that the value after step 100
+# is 0, which is false: the state at the cut has a future. SB3 keeps `truncated` apart and bootstraps there,
+# $y = r + \gamma V(s')$. The ablation `timeout_terminal` makes that one change for each online method (11 seeds a side; the first summary after the budget's).
+#
+# The ablation `pps_ft_bootstrap` puts the two findings together in one PPS variant, on seeds 11-21 that chose neither: $3 \times 10^5$
+# offline gradient steps on the tree, then $10^5$ online steps of fine-tuning that bootstrap at the time limit. It is compared with
+# PPS, with the online methods, and with online SAC bootstrapped for $2 \times 10^5$ steps, the same env interaction (the last summary).
 
 # %%
 from pathrl.analysis import pps_budget
@@ -259,22 +268,7 @@ print(sweep.summary())
 if sweep.figure is not None:
     save_figure(sweep.figure, "05_pps_budget")
     display(sweep.figure)
-
-# %% [markdown]
-# How SB2 stored a time-limit end matters as much. An episode of the double integrator never terminates: it is cut after 100
-# steps. SB2 had one `done` flag, so it stored that cut as a terminal state, and its critics learned that the value after step 100
-# is 0, which is false: the state at the cut has a future. SB3 keeps `truncated` apart and bootstraps there,
-# $y = r + \gamma V(s')$. The ablation `timeout_terminal` makes that one change for each online method (11 seeds a side):
-
-# %%
 print(exploration_runs.ablation_summary("timeout_terminal"))
-
-# %% [markdown]
-# The ablation `pps_ft_bootstrap` puts the two findings together in one PPS variant, on seeds 11-21 that chose neither: $3 \times 10^5$
-# offline gradient steps on the tree, then $10^5$ online steps of fine-tuning that bootstrap at the time limit. It is compared with
-# PPS, with the online methods, and with online SAC bootstrapped for $2 \times 10^5$ steps, the same env interaction:
-
-# %%
 print(exploration_runs.ablation_summary("pps_ft_bootstrap"))
 
 # %% [markdown]
