@@ -13,6 +13,7 @@ fu = pytest.importorskip("pathrl.rl.fused.unicycle_env")  # sets JAX to one thre
 import jax  # noqa: E402
 import jax.numpy as jnp  # noqa: E402
 import torch as th  # noqa: E402
+from _fused_checks import assert_predict_is_the_clipped_act  # noqa: E402
 
 from pathrl.rl import fused  # noqa: E402
 from pathrl.rl.fused.ppo import PPO, Rollout, SpinningUpPPO, _log_prob  # noqa: E402
@@ -259,11 +260,7 @@ def test_a_short_training_on_the_unicycle_env_runs_and_is_deterministic():
     jax.tree.map(np.testing.assert_array_equal, a["params"], d["params"])
     assert len(a["episode_returns"]) >= 3 and a["episode_lengths"].sum() == a["episode_ends"][-1] <= 1500
     assert np.isfinite(a["episode_returns"]).all() and (a["episode_lengths"] <= 400).all()
-    action, _ = a["policy"].predict(np.zeros(2, np.float32))
-    assert action.shape == (2,) and np.abs(action).max() <= 1.0
-    obs = np.random.default_rng(0).uniform(-3.0, 3.0, (5, 2)).astype(np.float32)  # SB3's predict: clipped act
-    want = np.clip(np.asarray(a["algo"].act(a["carry"], obs)), -1.0, 1.0)
-    np.testing.assert_allclose(a["policy"].predict(obs)[0], want, rtol=0, atol=1e-6)
+    assert_predict_is_the_clipped_act(a)
 
 
 def test_the_warm_up_paths_until_warmup_steps_then_the_table():
