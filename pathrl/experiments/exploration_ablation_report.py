@@ -147,9 +147,6 @@ def _leads(ablation, pairs, control_dirs) -> list[dict]:
     variant's runs and ``other``'s over the same seeds, with its 95% interval and its verdict.
     ``other`` is a variant key of the ablation, or a method ``(algo, exploring starts)`` of the
     reproduction, read from ``control_dirs`` at the variant's env steps."""
-    from pathrl.experiments.exploration import job_name
-    from pathrl.experiments.runner import load_result
-
     def runs_of(key):
         return {s: r for v, s, r, _ in pairs if v.key == key and r is not None}
 
@@ -159,13 +156,8 @@ def _leads(ablation, pairs, control_dirs) -> list[dict]:
         if isinstance(other, str):
             theirs, label = runs_of(other), next(v.label for v in ablation.variants if v.key == other)
         else:
-            steps = {r["steps"] for r in mine.values()}
-            theirs = {}
-            for s in mine:
-                found = [load_result(Path(d), job_name(other[0], other[1], s)) for d in control_dirs]
-                found = [r for r in found if r is not None and r.get("steps") in steps]
-                if found:
-                    theirs[s] = found[0]
+            steps = next(iter(mine.values()))["steps"] if mine else None
+            theirs = {r["seed"]: r for r in _committed(other[0], sorted(mine), None, steps, other[1], control_dirs)}
             label = method_label(*other)
         a = [float(mine[s]["score"]) for s in sorted(mine)]
         b = [float(theirs[s]["score"]) for s in sorted(theirs)]
@@ -369,17 +361,21 @@ def _write_budget(ablation, pairs, out, steps, n_seeds, command, controls: str) 
     return summary
 
 
-def _committed(algo: str, seeds, out: Path, steps: int) -> list[dict]:
-    """The reproduction's runs of ``algo`` (no exploring starts) for ``seeds`` at the ablation's
-    ``steps``: from the reproduction whose ``ablations/`` folder holds ``out``, else from
-    ``results/exploration``; none from another budget (a quick ablation is never compared with full
-    runs)."""
+def _committed(algo: str, seeds, out: Path, steps: int, exploring_starts: bool = False, folders=None) -> list[dict]:
+    """The reproduction's runs of ``algo`` for ``seeds`` at the ablation's ``steps``, each from the
+    first of ``folders`` that holds it (default: the reproduction whose ``ablations/`` folder holds
+    ``out``, else ``results/exploration``); none from another budget (a quick ablation is never
+    compared with full runs)."""
     from pathrl.experiments.exploration import job_name
     from pathrl.experiments.runner import load_result
 
-    folder = out.parents[1] if out.parent.name == "ablations" else Path("results/exploration")
-    found = [load_result(folder, job_name(algo, False, s)) for s in seeds]
-    return [r for r in found if r is not None and r.get("steps") == steps]
+    if folders is None:
+        folders = [out.parents[1] if out.parent.name == "ablations" else Path("results/exploration")]
+    found = []
+    for s in seeds:
+        runs = [load_result(Path(d), job_name(algo, exploring_starts, s)) for d in folders]
+        found += [next((r for r in runs if r is not None and r.get("steps") == steps), None)]
+    return [r for r in found if r is not None]
 
 
 def _plot_budget(runs, path):
