@@ -46,7 +46,7 @@ from pathrl._checks import check_int
 from pathrl.config import QUICK_ENV_VAR, budget, quick_mode
 from pathrl.experiments.runner import Job, run_jobs
 from pathrl.resources import results_dir
-from pathrl.rl.backends import backend_of
+from pathrl.rl.backends import FUSED, backend_of
 from pathrl.rl.callbacks import progress_callbacks
 
 ENV_IDS = {"path": "pathrl/UnicyclePath-v0", "pid": "pathrl/UnicyclePID-v0"}
@@ -240,39 +240,25 @@ def train_run(
     faster one installed for ``algo`` and this run's length (:func:`job_backend`); the result
     records the one used (``"backend"``).
     """
-    from stable_baselines3.common.callbacks import CallbackList
-
-    from pathrl.analysis.path_metrics import EpochEvaluator, EpochRewardRecorder
-    from pathrl.rl.agents import make_agent
-    from pathrl.rl.curriculum import PathCurriculum
-
     env_kwargs = dict(ENV_KWARGS if env_kwargs is None else env_kwargs)
     steps_per_epoch = check_int("steps_per_epoch", steps_per_epoch, low=1)
     epochs = check_int("epochs", epochs, low=1)
-    env = _make_env(env_key, warmup_path if curriculum else "random", env_kwargs)
+    warmup_epochs = check_int("warmup_epochs", warmup_epochs, low=0)
     agent_kwargs = dict(agent_kwargs or {})
     if ppo_n_steps is not None and algo == "ppo":
         agent_kwargs["n_steps"] = check_int("ppo_n_steps", ppo_n_steps, low=2)
     if net is not None:
         agent_kwargs["policy_kwargs"] = {**paper_net(algo), **agent_kwargs.get("policy_kwargs", {})}
     backend = job_backend(algo, preset, steps_per_epoch * epochs) if backend is None else backend
-    model = make_agent(algo, env, preset=preset, seed=seed, backend=backend, **agent_kwargs)
-    recorder = EpochRewardRecorder(steps_per_epoch)
-    curr = PathCurriculum(steps_per_epoch, warmup_epochs if curriculum else 0, warmup_path=warmup_path)
     eval_kwargs = env_kwargs if epoch_eval_steps is None else dict(env_kwargs, max_episode_steps=epoch_eval_steps)
-    evaluator = EpochEvaluator(
-        steps_per_epoch,
-        _make_env(env_key, "random", eval_kwargs).unwrapped,
-        range(EPOCH_EVAL_SEED0, EPOCH_EVAL_SEED0 + n_epoch_eval),
-        path_of=lambda: curr.warmup_path if curr.in_warmup else curr.path,
-    )
-    callbacks = CallbackList([evaluator, curr, recorder, *progress_callbacks(progress)])  # evaluator first: see EpochEvaluator
-    t0, c0 = time.perf_counter(), time.process_time()
-    model.learn(steps_per_epoch * epochs, callback=callbacks)
-    train_seconds = time.perf_counter() - t0
-    train_cpu_seconds = time.process_time() - c0 - evaluator.cpu_seconds
-    curve = recorder.epochs(epochs)
-    det = {k: v[:epochs] for k, v in evaluator.epochs().items()}
+    eval_env = _make_env(env_key, "random", eval_kwargs).unwrapped
+    eval_seeds = range(EPOCH_EVAL_SEED0, EPOCH_EVAL_SEED0 + n_epoch_eval)
+    learn = _learn_fused if backend == FUSED else _learn_sb3
+    t = learn(algo=algo, env_key=env_key, curriculum=curriculum, seed=seed, steps_per_epoch=steps_per_epoch,
+              epochs=epochs, warmup_epochs=warmup_epochs, env_kwargs=env_kwargs, agent_kwargs=agent_kwargs,
+              preset=preset, warmup_path=warmup_path, backend=backend, eval_env=eval_env, eval_seeds=eval_seeds,
+              progress=progress)
+    model, curve, det = t["model"], t["curve"], {k: v[:epochs] for k, v in t["det"].items()}
     t1 = time.perf_counter()
     result = evaluate_policy(model, env_key, env_kwargs, n_eval_random, n_eval_star)
     result.update({f"epoch_{k}": np.asarray(v, dtype=np.float64) for k, v in curve.items()})
@@ -280,42 +266,122 @@ def train_run(
     for k, v in result.items():  # results stay lean: float32 arrays
         if isinstance(v, np.ndarray) and v.dtype == np.float64:
             result[k] = v.astype(np.float32)
-    if hasattr(model, "stop_iters"):  # SpinningUpPPO: the policy step each update stopped at
-        result["ppo_stop_iters"] = np.asarray(model.stop_iters, dtype=np.int16)
+    if t["stop_iters"] is not None:  # Spinning Up's PPO: the policy step each update stopped at
+        result["ppo_stop_iters"] = np.asarray(t["stop_iters"], dtype=np.int16)
     result.update(
         algo=algo,
         env=env_key,
         preset=preset,
-        backend=backend_of(model),
+        backend=t["backend"],
         net=net,
         warmup_path=warmup_path,
         curriculum=bool(curriculum),
         scale=int(scale),
         seed=int(seed),
-        switch_step=curr.switch_step,
-        train_steps=int(model.num_timesteps),
-        train_seconds=train_seconds,
-        train_cpu_seconds=train_cpu_seconds,
-        epoch_eval_cpu_seconds=evaluator.cpu_seconds,
-        ms_per_step=1e3 * train_cpu_seconds / model.num_timesteps,
+        switch_step=t["switch_step"],
+        train_steps=int(t["train_steps"]),
+        train_seconds=t["train_seconds"],
+        train_cpu_seconds=t["train_cpu_seconds"],
+        epoch_eval_cpu_seconds=t["eval_cpu_seconds"],
+        ms_per_step=1e3 * t["train_cpu_seconds"] / t["train_steps"],
         eval_seconds=time.perf_counter() - t1,
+        **({"compile_seconds": t["compile_seconds"]} if "compile_seconds" in t else {}),
     )
     return result
 
 
-def job_backend(algo: str, preset: str, steps: int) -> str:
+def _learn_sb3(algo, env_key, curriculum, seed, steps_per_epoch, epochs, warmup_epochs, env_kwargs, agent_kwargs,
+               preset, warmup_path, backend, eval_env, eval_seeds, progress) -> dict:
+    """:func:`train_run`'s training on SB3 or sbx: ``model.learn`` with the curriculum, Fig. 3's
+    recorder and the per-epoch evaluation as callbacks."""
+    from stable_baselines3.common.callbacks import CallbackList
+
+    from pathrl.analysis.path_metrics import EpochEvaluator, EpochRewardRecorder
+    from pathrl.rl.agents import make_agent
+    from pathrl.rl.curriculum import PathCurriculum
+
+    env = _make_env(env_key, warmup_path if curriculum else "random", env_kwargs)
+    model = make_agent(algo, env, preset=preset, seed=seed, backend=backend, **agent_kwargs)
+    recorder = EpochRewardRecorder(steps_per_epoch)
+    curr = PathCurriculum(steps_per_epoch, warmup_epochs if curriculum else 0, warmup_path=warmup_path)
+    evaluator = EpochEvaluator(steps_per_epoch, eval_env, eval_seeds,
+                               path_of=lambda: curr.warmup_path if curr.in_warmup else curr.path)
+    callbacks = CallbackList([evaluator, curr, recorder, *progress_callbacks(progress)])  # evaluator first: see EpochEvaluator
+    t0, c0 = time.perf_counter(), time.process_time()
+    model.learn(steps_per_epoch * epochs, callback=callbacks)
+    train_seconds = time.perf_counter() - t0
+    return dict(model=model, curve=recorder.epochs(epochs), det=evaluator.epochs(), backend=backend_of(model),
+                stop_iters=getattr(model, "stop_iters", None), switch_step=curr.switch_step,
+                train_steps=int(model.num_timesteps), train_seconds=train_seconds,
+                train_cpu_seconds=time.process_time() - c0 - evaluator.cpu_seconds,
+                eval_cpu_seconds=evaluator.cpu_seconds)
+
+
+def _learn_fused(algo, env_key, curriculum, seed, steps_per_epoch, epochs, warmup_epochs, env_kwargs, agent_kwargs,
+                 preset, warmup_path, backend, eval_env, eval_seeds, progress) -> dict:
+    """:func:`train_run`'s training on the fused backend (:func:`pathrl.rl.fused.path_following.train`,
+    UnicyclePath only): the warm-up path for the first ``warmup_epochs`` epochs, then random
+    polylines; after each epoch the deterministic episodes of :class:`EpochEvaluator` (the same
+    seeds, on the warm-up path up to and including the last warm-up epoch, as on SB3); Fig. 3's
+    curve from the training episodes (:func:`~pathrl.rl.fused.path_following.episode_records`).
+
+    Differences from SB3 (:mod:`pathrl.rl.fused.path_following`): the random polylines come from
+    a table of 1000 drawn once from the seed, the start poses from JAX's keys; the switch to them
+    applies to the episodes that start after the warm-up's last step (SB3's curriculum switches
+    the sampler at that step, and the episode running goes on on the line); PPO does not train on a
+    last rollout cut short.
+    """
+    from pathrl.analysis.path_metrics import EPISODE_KEYS, EpochRewardRecorder, evaluate
+    from pathrl.rl.fused import path_following as fpf
+
+    if env_key != "path":
+        raise ValueError(f"the fused backend trains on UnicyclePath only (env_key='path'), got env_key={env_key!r}")
+    warmup_steps = warmup_epochs * steps_per_epoch if curriculum else 0
+    records, eval_cpu = [], [0.0]
+
+    def on_chunk(policy, done):
+        c0 = time.process_time()
+        eval_env.set_path_sampler(warmup_path if done <= warmup_steps else "random")
+        eps = evaluate(policy, eval_env, eval_seeds)
+        records.append({k: float(np.mean([ep[k] for ep in eps])) for k in EPISODE_KEYS})
+        eval_cpu[0] += time.process_time() - c0
+
+    steps = steps_per_epoch * epochs
+    t0, c0 = time.perf_counter(), time.process_time()
+    r = fpf.train(algo, preset, env_kwargs, seed=seed, steps=steps, warmup_steps=warmup_steps,
+                  warmup_path=warmup_path, chunk_steps=steps_per_epoch, on_chunk=on_chunk, progress=progress,
+                  **agent_kwargs)
+    train_seconds = time.perf_counter() - t0
+    recorder = EpochRewardRecorder(steps_per_epoch)
+    recorder.episodes = fpf.episode_records(r)
+    det = {k: np.array([rec[k] for rec in records], dtype=np.float64) for k in EPISODE_KEYS}
+    return dict(model=r["policy"], curve=recorder.epochs(epochs), det=det, backend=FUSED,
+                stop_iters=r["stop_iters"] if algo == "ppo" and preset == "spinning_up" else None,
+                switch_step=warmup_steps if warmup_steps <= steps else None, train_steps=steps,
+                train_seconds=train_seconds, train_cpu_seconds=time.process_time() - c0 - eval_cpu[0],
+                eval_cpu_seconds=eval_cpu[0], compile_seconds=float(r["compile_seconds"]))
+
+
+def job_backend(algo: str, preset: str, steps: int, env_key: str = "path", fused: bool = False) -> str:
     """The backend a run of ``algo`` at ``preset`` for ``steps`` env steps gets by default: the
     one :func:`pathrl.rl.backends.default_backend` gives (:data:`~pathrl.rl.backends.FASTEST` when
     installed, SB3 for short runs), except where the preset's class has no sbx twin (Spinning Up's
-    PPO, our torch update), which stays on SB3."""
+    PPO, our torch update), which stays on SB3. With ``fused`` (the ablations), :data:`FUSED`
+    where it can run the job (UnicyclePath, a preset of :data:`pathrl.rl.fused.PRESETS`) and is
+    installed."""
     from pathrl.rl.agents import has_sbx_twin
-    from pathrl.rl.backends import default_backend
+    from pathrl.rl.backends import default_backend, installed
 
+    if fused and env_key == "path" and installed(FUSED):
+        from pathrl.rl.fused import PRESETS
+
+        if preset in PRESETS.get(algo, ()):
+            return FUSED
     backend = default_backend(algo, steps)
     return "sb3" if backend == "sbx" and not has_sbx_twin(algo, preset) else backend
 
 
-def with_backends(jobs: list[Job], out) -> list[Job]:
+def with_backends(jobs: list[Job], out, fused: bool = False) -> list[Job]:
     """The ``train_run`` jobs with the backend each runs on (:func:`job_backend`), named in its
     kwargs only when it is not SB3, so that the SB3 jobs keep the arguments of the results made
     before backends; a job already finished in ``out`` keeps the backend that made it (a result
@@ -325,11 +391,13 @@ def with_backends(jobs: list[Job], out) -> list[Job]:
 
     chosen = []
     for job in jobs:
-        if job.fn.endswith(":train_run") and "backend" not in job.kwargs:
+        if job.fn.endswith(":train_run") and "backend" in job.kwargs:  # chosen by the caller; SB3 unnamed
+            job = Job(job.name, job.fn, _with_backend(job.kwargs, job.kwargs["backend"]))
+        elif job.fn.endswith(":train_run"):
             kw = job.kwargs
             steps = kw["steps_per_epoch"] * kw["epochs"]
-            job = Job(job.name, job.fn, _with_backend(kw, job_backend(kw["algo"], kw.get("preset", "path_following"),
-                                                                    steps)))
+            backend = job_backend(kw["algo"], kw.get("preset", "path_following"), steps, kw["env_key"], fused)
+            job = Job(job.name, job.fn, _with_backend(kw, backend))
         chosen.append(job)
     return _keep_finished_backends(chosen, Path(out))
 

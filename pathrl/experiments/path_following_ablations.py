@@ -71,6 +71,8 @@ class Cell:
     curriculum: bool = True
     rotation_penalty: bool = True
     epochs: int = WARMUP_EPOCHS
+    #: None: the fused backend where it runs the cell (:func:`~pathrl.experiments.path_following.job_backend`).
+    backend: str | None = None
     extra: dict = field(default_factory=dict, compare=False, hash=False)
 
     @property
@@ -111,6 +113,8 @@ class Cell:
             env_kwargs=env_kwargs, agent_kwargs=self.agent_kwargs(steps_per_epoch), preset=self.preset, net="paper",
             warmup_path=self.warmup_path,
         )
+        if self.backend is not None:
+            kwargs["backend"] = self.backend
         return Job(f"{self.name}{steps_per_epoch}-s{seed}", f"{HERE}:train_run", kwargs)
 
 
@@ -139,8 +143,33 @@ def curriculum_cells() -> list[Cell]:
             for a in ("ddpg", "ppo") for c in (True, False)]
 
 
+#: The exit-trap cells whose 5 seeds run on SB3 as well (``backend_check``): the trap itself, the
+#: exit rule that removes it, and DDPG's baseline.
+CHECKED = (("ppo", "spinning_up", "terminate", 0.99, "line_edge"), ("ppo", "spinning_up", "clamp", 0.99, "line_edge"),
+           ("ddpg", "spinning_up", "terminate", 0.99, "line_edge"))
+
+
+def _key(c: Cell) -> tuple:
+    return c.algo, c.preset, c.on_leave, c.gamma, c.warmup_path
+
+
+def _first_pass(c: Cell) -> bool:
+    """The cells whose seed 0 ran on SB3 before the fused backend took the grid over: the grid's
+    order up to its 15th job (every PPO cell, then DDPG Spinning Up's terminate and penalty at
+    0.99)."""
+    return c.algo == "ppo" or (c.preset == "spinning_up" and c.gamma == 0.99 and c.on_leave in ("terminate", "penalty"))
+
+
+def backend_check_cells() -> list[Cell]:
+    """The exit-trap grid on SB3 (torch): the :data:`CHECKED` cells at every seed, the other cells
+    of the grid's first pass (:func:`_first_pass`) at seed 0 only (``extra["seeds"]``)."""
+    return [Cell(**{**c.__dict__, "backend": "sb3", "extra": {} if _key(c) in CHECKED else {"seeds": 1}})
+            for c in exit_trap_cells() if _key(c) in CHECKED or _first_pass(c)]
+
+
 ABLATIONS = {
     "exit_trap": dict(cells=exit_trap_cells, seeds=5, n_eval_random=5, n_eval_star=0),
+    "backend_check": dict(cells=backend_check_cells, seeds=5, n_eval_random=5, n_eval_star=0),
     "figure3": dict(cells=figure3_cells, seeds=5, n_eval_random=20, n_eval_star=10),
     "rotation": dict(cells=rotation_cells, seeds=5, n_eval_random=20, n_eval_star=10),
     "curriculum": dict(cells=curriculum_cells, seeds=10, n_eval_random=20, n_eval_star=0),
@@ -151,7 +180,7 @@ def ablation_cells(name: str) -> list[Cell]:
     """The cells of ablation ``name``; in quick mode the long runs keep the warm-up and 5 epochs
     after it."""
     cells = ABLATIONS[name]["cells"]()
-    if name != "exit_trap":
+    if name not in ("exit_trap", "backend_check"):
         cells = [Cell(**{**c.__dict__, "epochs": budget(c.epochs, WARMUP_EPOCHS + 5)}) for c in cells]
     return cells
 
@@ -176,6 +205,7 @@ def make_jobs(name: str, s: dict, cells=None, seed_major: bool = True) -> list[J
     cells = ablation_cells(name) if cells is None else cells
     pairs = [(c, seed) for seed in range(s["seeds"]) for c in cells] if seed_major else \
         [(c, seed) for c in cells for seed in range(s["seeds"])]
+    pairs = [(c, seed) for c, seed in pairs if seed < c.extra.get("seeds", s["seeds"])]
     jobs = [c.job(seed, s["steps_per_epoch"], s["n_eval_random"], s["n_eval_star"]) for c, seed in pairs]
     if name in ("figure3", "rotation"):  # pure pursuit on the same evaluation paths
         env_kwargs = dict(lookahead=0.3, on_leave=FIGURE3_EXIT_RULE)
@@ -196,7 +226,7 @@ def run(name: str, seeds=None, jobs: int = 1, out=None, cells=None, progress: bo
     if seeds is not None:
         s["seeds"] = check_int("seeds", seeds, low=1)
     out = Path(OUT / name if out is None else out)
-    jobs_ = with_backends(make_jobs(name, s, cells), out)  # DDPG on sbx where it is installed
+    jobs_ = with_backends(make_jobs(name, s, cells), out, fused=True)  # fused where it runs the cell
     if report_only:
         return {j.name: load_result(out, j.name) for j in jobs_}
     return run_jobs(jobs_, out, n_jobs=jobs, progress=progress, desc=f"ablation {name}")
@@ -431,6 +461,46 @@ def figure3_numbers(results: dict) -> list[str]:
     return out
 
 
+def _fused_runs(out: Path) -> dict:
+    """The finished exit-trap runs beside ``out`` (``out/../exit_trap``), which the backend
+    check compares against."""
+    from pathrl.experiments.runner import load_result
+
+    folder = Path(out).parent / "exit_trap"
+    jobs = make_jobs("exit_trap", settings("exit_trap"))
+    return {j.name: r for j in jobs if (r := load_result(folder, j.name)) is not None}
+
+
+def backend_check_section(cells, sb3: dict, fused: dict) -> list[str]:
+    """The backend check: for each :data:`CHECKED` cell, the fused runs of ``exit_trap`` against
+    the SB3 runs of the same seeds, per warm-up and evaluation metric (difference of the means and
+    its bootstrap interval; "holds" marks a difference whose interval excludes 0, i.e. the
+    backends disagree); then the SB3 grid's first pass (seed 0 of every cell)."""
+    from pathrl.analysis.path_metrics import difference_interval, format_interval, holds
+
+    metrics = [WARMUP_METRICS[i] for i in (1, 3, 5, 6)] + EVAL_METRICS[:1]
+    head = ["cell", "runs (fused vs SB3)"] + [m[1] for m in metrics]
+    out = ["## The fused backend against SB3, cell by cell", "",
+           "Fused minus SB3, per metric: the difference of the means over seeds and its 95% bootstrap interval. "
+           "The backends agree on a metric when the interval includes 0; a difference that holds is marked.", "",
+           "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for c in cells:
+        if _key(c) not in CHECKED:
+            continue
+        rs = _runs(c, sb3)
+        rf = _runs(Cell(**{**c.__dict__, "backend": None, "extra": {}}), fused)
+        if not rs or not rf:
+            continue
+        txt = []
+        for _, _, fn, fmt in metrics:
+            iv = difference_interval([fn(r) for r in rf], [fn(r) for r in rs])
+            txt.append(format_interval(iv, fmt) + (" **differs**" if holds(iv) else ""))
+        out.append(f"| {c.label} | {len(rf)} vs {len(rs)} | " + " | ".join(txt) + " |")
+    out += ["", "## SB3 runs (the checked cells at every seed, the others at seed 0)", "",
+            cell_table(cells, sb3, WARMUP_METRICS)[0], ""]
+    return out
+
+
 def report(name: str, results: dict, out: Path, command: str, wall: float) -> str:
     """Write ``README.md`` (tables) and the figures of ablation ``name`` into ``out``; return the text."""
     import matplotlib
@@ -485,6 +555,9 @@ def report(name: str, results: dict, out: Path, command: str, wall: float) -> st
                   contrast_table([("no rotation term vs Eq. 9", without, with_rot)], done, metrics), ""]
         plot_curves([("Rotation term", cells)], done, out / "curves.png")
         figs = ["curves.png"]
+    elif name == "backend_check":
+        lines += backend_check_section(cells, done, _fused_runs(out))
+        figs = []
     else:  # curriculum
         metrics = EVAL_METRICS[:3]
         lines += ["## Evaluation on random polylines (deterministic)", "", cell_table(cells, done, metrics)[0], "",

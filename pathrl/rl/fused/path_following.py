@@ -130,9 +130,9 @@ def train(algo: str, preset: str = "spinning_up", env_kwargs: dict | None = None
     merged into the preset's) for ``steps`` env steps from ``seed``, on the env of
     :func:`make_task` (``paths_seed`` defaults to ``seed``).
 
-    ``chunk_steps`` and ``on_chunk(carry, steps_done)`` are :func:`pathrl.rl.fused.loop.run`'s: give
-    the epoch length to evaluate after each epoch (``Policy(result["algo"], carry)`` acts as the
-    policy then). Returns ``params`` (the policy's parameters as numpy arrays: PPO's ``pi`` layers
+    ``chunk_steps`` is :func:`pathrl.rl.fused.loop.run`'s; ``on_chunk(policy, steps_done)`` is
+    called after each chunk with the :class:`Policy` of that moment: give the epoch length to
+    evaluate after each epoch. Returns ``params`` (the policy's parameters as numpy arrays: PPO's ``pi`` layers
     and ``log_std``, DDPG's actor layers), ``policy`` (a :class:`Policy`), ``algo`` (the
     dataclass), ``episode_returns``, ``episode_lengths``, ``episode_ends``, ``stop_iters`` (PPO at
     "spinning_up": the policy step each update stopped at), ``compile_seconds``, ``seconds``,
@@ -151,7 +151,8 @@ def train(algo: str, preset: str = "spinning_up", env_kwargs: dict | None = None
     model = fused.make(algo, preset, timeout_as_terminal=timeout_as_terminal, env=task, **overrides)
     if algo == "ddpg" and model.buffer_size > steps:  # never overwritten either way: the same run, less memory
         model = dataclasses.replace(model, buffer_size=steps)
-    out = run(model, seed, steps, chunk_steps=chunk_steps, on_chunk=on_chunk, progress=progress,
+    hook = None if on_chunk is None else (lambda carry, done: on_chunk(Policy(model, carry), done))
+    out = run(model, seed, steps, chunk_steps=chunk_steps, on_chunk=hook, progress=progress,
               desc=f"{algo} {preset} (fused)")
     carry = out["carry"]
     if finish:  # SB3's learn trains after its last step when it is due (PPO: a full last rollout)
