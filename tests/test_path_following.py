@@ -159,6 +159,35 @@ def test_a_short_ppo_run_trains_its_budget_in_short_rollouts():
         pf.train_run("ppo", "path", False, seed=0, steps_per_epoch=50, epochs=1, ppo_n_steps=1)
 
 
+def _short_run(backend, algo="ppo", env_key="path", **kw):
+    agent = dict(n_steps=100, batch_size=100) if algo == "ppo" else dict(start_steps=50, learning_starts=50)
+    return pf.train_run(algo, env_key, True, seed=3, steps_per_epoch=100, epochs=3, warmup_epochs=2, n_eval_random=1,
+                        n_eval_star=0, n_epoch_eval=1, epoch_eval_steps=30, preset="spinning_up", net="paper",
+                        agent_kwargs=agent, backend=backend, **kw)
+
+
+@pytest.mark.parametrize("algo", ["ppo", "ddpg"])
+def test_a_fused_run_records_what_an_sb3_run_records_and_repeats(algo):
+    fused, again, sb3 = _short_run("fused", algo), _short_run("fused", algo), _short_run("sb3", algo)
+    assert fused["backend"] == "fused" and sb3["backend"] == "sb3"
+    assert set(sb3) - set(fused) == set() and set(fused) - set(sb3) == {"compile_seconds"}
+    for k, v in sb3.items():
+        if k.startswith("epoch_") and isinstance(v, np.ndarray):
+            assert np.shape(fused[k]) == np.shape(v) == (3,), k
+    assert fused["switch_step"] == sb3["switch_step"] == 200 and fused["train_steps"] == 300
+    for k, v in fused.items():  # the same seed, the same run: curves, evaluations, trajectories
+        if isinstance(v, np.ndarray) and k != "compile_seconds":
+            np.testing.assert_array_equal(v, again[k], err_msg=k)
+    assert (fused["epoch_n_episodes"].sum() > 0) and np.isfinite(fused["epoch_det_reward_per_step"]).all()
+    if algo == "ppo":  # Spinning Up's early stop, one entry per update (3 full rollouts)
+        assert fused["ppo_stop_iters"].shape == sb3["ppo_stop_iters"].shape == (3,)
+
+
+def test_the_fused_backend_refuses_the_pid_env():
+    with pytest.raises(ValueError, match="UnicyclePath only"):
+        _short_run("fused", env_key="pid")
+
+
 def test_jobs_get_the_default_backend_per_algorithm_and_sb3_jobs_keep_their_arguments(tmp_path, monkeypatch):
     from pathrl.experiments.runner import save_result
     from pathrl.rl import backends
@@ -189,6 +218,11 @@ def test_jobs_get_the_default_backend_per_algorithm_and_sb3_jobs_keep_their_argu
     assert pf.job_backend("ddpg", "spinning_up", 40_000) == "sbx"
     monkeypatch.setitem(backends.FASTEST, "ppo", "sbx")
     assert pf.job_backend("ppo", "spinning_up", 10**5) == "sb3" and pf.job_backend("ppo", "path_following", 10**5) == "sbx"
+    # the ablations' choice: fused where it runs the job (UnicyclePath, its presets), else as above
+    assert pf.job_backend("ppo", "spinning_up", 2000, "path", fused=True) == "fused"
+    assert pf.job_backend("ddpg", "path_following", 10**5, "path", fused=True) == "fused"
+    assert pf.job_backend("ppo", "spinning_up", 10**5, "pid", fused=True) == "sb3"
+    assert pf.job_backend("ppo", "sb3", 10**5, "path", fused=True) != "fused"
 
 
 def test_committed_path_following_jobs_resume_unchanged_with_sbx_installed(monkeypatch):
@@ -202,12 +236,12 @@ def test_committed_path_following_jobs_resume_unchanged_with_sbx_installed(monke
     full = dict(pf.settings(), steps_per_epoch=1000, epochs=40, n_eval_random=20, n_eval_star=10, n_epoch_eval=2,
                 epoch_eval_steps=None, ppo_n_steps=None)
     grids = [(root, pf.make_jobs(3, full))]
-    grids += [(root / "ablations" / name, ab.make_jobs(name, dict(steps_per_epoch=ab.EPOCH, seeds=1, n_eval_random=5,
-                                                                  n_eval_star=0), cells=ab.exit_trap_cells()))
-              for name in ("exit_trap",)]
+    grids += [(root / "ablations" / name, ab.make_jobs(name, dict(steps_per_epoch=ab.EPOCH, seeds=5, n_eval_random=5,
+                                                                  n_eval_star=0), cells=ab.ABLATIONS[name]["cells"]()))
+              for name in ("exit_trap", "backend_check")]
     checked = 0
     for out, jobs in grids:
-        for job in pf.with_backends(jobs, out):
+        for job in pf.with_backends(jobs, out, fused=out != root):  # as the ablations choose their backends
             path = out / f"{job.name}.json"
             if path.exists():  # a finished job: the runner skips it only if these are its arguments
                 assert json.loads(path.read_text())["job"]["kwargs"] == job.kwargs, job.name
