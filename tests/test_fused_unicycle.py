@@ -1,6 +1,6 @@
 """The fused backend's JAX unicycle path-following env against ``UnicyclePathEnv``, step by step
-(float32 round-off), for every exit rule, with and without the rotation penalty, on the warm-up
-line, the edge line and random polylines."""
+(float32 round-off), for every exit rule, with and without the rotation penalty and the progress
+term, on the warm-up line, the edge line and random polylines."""
 
 import math
 from functools import partial
@@ -27,7 +27,7 @@ ATOL = 2e-4
 REWARD_ATOL = 3e-3
 STEPS = 400  # every rollout is padded to this many actions: one compilation per configuration
 V = 6  # vertices of every table here (a random polyline's), so one compilation serves all paths
-INFO_FLOATS = ("u", "omega", "completion", "leave_reward", "cross_track_error")
+INFO_FLOATS = ("u", "omega", "completion", "leave_reward", "progress_reward", "cross_track_error")
 INFO_FLAGS = ("finished", "left_field", "at_wall")
 
 
@@ -84,7 +84,7 @@ def _compare(env, params, seed, policy):
     np.testing.assert_allclose(np.asarray(tr.reward, np.float64), rewards, rtol=0, atol=REWARD_ATOL)
     rel = np.asarray(tr.next_obs, np.float64)[:, :2]
     eq9 = path_following_reward(heading_to(rel), np.hypot(rel[:, 0], rel[:, 1]), tr.info.omega, params.alpha,
-                                rotation=params.rotation_penalty) + tr.info.leave_reward
+                                rotation=params.rotation_penalty) + tr.info.leave_reward + tr.info.progress_reward
     np.testing.assert_allclose(np.asarray(tr.reward, np.float64), eq9, rtol=1e-6, atol=ATOL)
     np.testing.assert_array_equal(np.asarray(tr.terminated), [s[3] for s in steps])
     np.testing.assert_array_equal(np.asarray(tr.truncated), [s[4] for s in steps])
@@ -136,6 +136,41 @@ def test_other_settings_match_the_numpy_env():
         ends.add(_compare(env, params, seed, _random_actions)[0])
         ends.add(_compare(env, params, seed, _pursuit(env))[0])
     assert {"left", "truncated"} <= ends, ends
+
+
+@pytest.mark.parametrize("on_leave", ["terminate", "penalty"])
+def test_the_progress_term_matches_the_numpy_env(on_leave):
+    """``progress_reward`` on (with the penalty exit rule too): the term, its info and the reward
+    step for step; it pays on the pursued paths, and the default pays nothing."""
+    params = fu.make_params(progress_reward=0.8, on_leave=on_leave, u_range=(0.1, 1.5))
+    assert params.progress_reward == 0.8 and params.progress_per_metre == pytest.approx(0.8 / (1.5 * 0.1))
+    assert fu.make_params().progress_per_metre == 0.0
+    for path in ("line", "random"):
+        env = UnicyclePathEnv(path=path, progress_reward=0.8, on_leave=on_leave, u_range=(0.1, 1.5))
+        assert fu.EnvParams.from_env(env) == params
+        for seed in (0, 1):
+            assert _compare(env, params, seed, _random_actions)[0] == "left"
+            end, _, infos = _compare(env, params, seed + 2, _pursuit(env))
+            paid = sum(i["progress_reward"] for i in infos)
+            assert end == "finished" and paid == pytest.approx(env.tracker.s * params.progress_per_metre, rel=1e-9)
+
+
+def test_episode_records_leave_the_progress_term_and_the_penalty_out_of_eq9():
+    """:func:`~pathrl.rl.fused.path_following.episode_records` of two episodes whose steps pay
+    Eq. 9 plus the exit penalty and the progress term: ``eq9_reward_per_step`` is Eq. 9's mean."""
+    from pathrl.rl.fused.path_following import episode_records
+
+    eq9 = np.array([1.0, 2.0, 3.0, 4.0, 5.0])
+    leave, progress = np.array([0.0, 0.0, -50.0, 0.0, 0.0]), np.array([0.5, 0.25, 0.0, 0.5, 0.5])
+    n, no = len(eq9), np.zeros(len(eq9), bool)
+    infos = dict(omega=np.zeros(n), u=np.ones(n), completion=np.linspace(0, 1, n), finished=no, left_field=no,
+                 at_wall=no, leave_reward=leave, progress_reward=progress, cross_track_error=np.zeros(n))
+    rewards = eq9 + leave + progress
+    result = dict(infos=infos, episode_ends=np.array([3, 5]), episode_lengths=np.array([3, 2]),
+                  episode_returns=np.array([rewards[:3].sum(), rewards[3:].sum()]))
+    first, second = episode_records(result)
+    assert first["eq9_reward_per_step"] == pytest.approx(2.0) and second["eq9_reward_per_step"] == pytest.approx(4.5)
+    assert first["reward_per_step"] == pytest.approx((6.0 - 50.0 + 0.75) / 3) and second["reward_per_step"] == 5.0
 
 
 def test_a_start_at_the_path_and_the_observation_clip():

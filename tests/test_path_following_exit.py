@@ -1,4 +1,5 @@
-"""The exit rule of the path-following envs (``on_leave``) and the warm-up line's placement."""
+"""The exit rule of the path-following envs (``on_leave``), the warm-up line's placement and the
+progress term (``progress_reward``), both reported apart from Eq. 9."""
 
 import math
 
@@ -8,7 +9,7 @@ import pytest
 
 import pathrl  # noqa: F401
 from pathrl.envs._path_env import leave_penalty
-from pathrl.envs.paths import EDGE_LINE, PATH_KINDS, fixed_line
+from pathrl.envs.paths import EDGE_LINE, PATH_KINDS, Path, fixed_line
 from pathrl.envs.pid_path import UnicyclePIDEnv
 from pathrl.envs.unicycle import UnicyclePathEnv
 
@@ -113,3 +114,93 @@ def test_the_penalty_is_reported_apart_from_eq9():
     ep = run_episode(Out(), UnicyclePathEnv(path="line", on_leave="penalty", gamma=0.9), seed=3)
     assert ep["left_field"]  # straight on at 1 m/s leaves the 10 m field within 400 steps
     assert ep["reward_per_step"] == pytest.approx(ep["eq9_reward_per_step"] + leave_penalty(0.9) / ep["length"])
+
+
+# ---------------------------------------------------------------- the progress term
+STRAIGHT = Path([(0.0, 0.0), (4.0, 0.0)])
+# full speed straight on: u = 1 m/s (UnicyclePath), the PID's point on the path moves along it at ``speed``
+ALONG = {UnicyclePathEnv: FULL_SPEED, UnicyclePIDEnv: np.zeros(3, np.float32)}
+
+
+def _rollout(env, actions, pose=(0.0, 0.0, 0.0)):
+    """``(reward, info)`` of each of ``actions`` from ``pose`` on ``STRAIGHT`` (stops at an end)."""
+    env.reset(seed=0, options={"path": STRAIGHT, "pose": pose})
+    out = []
+    for a in actions:
+        _, r, term, trunc, info = env.step(a)
+        out.append((r, info))
+        if term or trunc:
+            break
+    return out
+
+
+@pytest.mark.parametrize("cls", [UnicyclePathEnv, UnicyclePIDEnv])
+def test_the_progress_term_is_off_by_default_and_leaves_eq9_as_it_is(cls):
+    """Default: Eq. 9 exact (nothing paid for progress). With the term on, the reward less
+    ``info["progress_reward"]`` is the default env's reward, step for step."""
+    rng = np.random.default_rng(0)
+    actions = rng.uniform(-1, 1, (40, cls(path="line").action_space.shape[0])).astype(np.float32)
+    plain = _rollout(cls(path="line"), actions, pose=(0.2, 0.3, 0.5))
+    assert cls(path="line").progress_reward == 0.0 and all(i["progress_reward"] == 0.0 for _, i in plain)
+    assert [r for r, _ in _rollout(cls(path="line", progress_reward=0.0), actions, (0.2, 0.3, 0.5))] == [r for r, _ in plain]
+    on = _rollout(cls(path="line", progress_reward=0.7), actions, pose=(0.2, 0.3, 0.5))
+    assert len(on) == len(plain) and sum(i["progress_reward"] for _, i in on) > 0
+    np.testing.assert_allclose([r - i["progress_reward"] for r, i in on], [r for r, _ in plain], rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize("cls", [UnicyclePathEnv, UnicyclePIDEnv])
+def test_full_speed_along_a_straight_path_pays_progress_reward_a_step(cls):
+    """Along the path at full speed (``u_max``: the top of ``u_range``, the PID's ``speed``) the
+    progress is ``u_max dt`` a step, so the term pays ``progress_reward`` exactly."""
+    env = cls(path="line", progress_reward=0.5)
+    assert env.progress_per_metre == pytest.approx(0.5 / (env.u_max * env.dt))
+    on, plain = (_rollout(e, [ALONG[cls]] * 30) for e in (env, cls(path="line")))
+    assert len(on) == len(plain) == 30
+    for (r_on, info), (r, _) in zip(on, plain):
+        assert info["progress_reward"] == pytest.approx(0.5, rel=1e-9)
+        assert r_on - r == pytest.approx(0.5, rel=1e-9)
+
+
+def test_the_progress_term_counts_only_from_the_start_of_the_path():
+    """Before the robot reaches p(0), progress is 0 and so is the term; the step reaching it pays
+    the progress it makes (from 0)."""
+    env = UnicyclePathEnv(path="line", progress_reward=1.0)
+    steps = _rollout(env, [FULL_SPEED] * 20, pose=(-1.5, 0.0, 0.0))  # 1.5 m before p(0), heading to it
+    paid = [i["progress_reward"] for _, i in steps]
+    assert paid[:9] == [0.0] * 9 and env.tracker.started  # 1 m to go before within the 0.5 m lookahead
+    assert sum(paid) == pytest.approx(env.tracker.s / (env.u_max * env.dt), rel=1e-9)
+
+
+@pytest.mark.parametrize("cls", [UnicyclePathEnv, UnicyclePIDEnv])
+@pytest.mark.parametrize("bad", [-0.1, float("nan"), float("inf"), "1.0", None])
+def test_the_progress_term_bad_values(cls, bad):
+    with pytest.raises(ValueError, match="progress_reward"):
+        cls(progress_reward=bad)
+
+
+def test_the_progress_term_is_reported_apart_from_eq9():
+    """:func:`run_episode` and :class:`EpochRewardRecorder` leave it out of
+    ``eq9_reward_per_step``: the same as without the term."""
+    from types import SimpleNamespace
+
+    from pathrl.analysis.path_metrics import EpochRewardRecorder, run_episode
+    from pathrl.control.pursuit import PurePursuit
+
+    kw = dict(path=STRAIGHT, on_leave="penalty")
+    on, plain = UnicyclePathEnv(progress_reward=0.5, **kw), UnicyclePathEnv(**kw)
+    on, plain = (run_episode(PurePursuit.from_env(e), e, seed=3) for e in (on, plain))
+    assert on["finished"] and on["length"] == plain["length"]
+    assert on["eq9_reward_per_step"] == pytest.approx(plain["eq9_reward_per_step"], rel=1e-12)
+    assert on["reward_per_step"] > plain["reward_per_step"] + 0.1
+    env = UnicyclePathEnv(progress_reward=0.5, **kw)
+    steps = _rollout(env, [FULL_SPEED] * 50)
+    recorder = EpochRewardRecorder(100)
+    recorder.model = SimpleNamespace(get_env=lambda: SimpleNamespace(num_envs=1))
+    recorder._on_training_start()
+    for t, (r, info) in enumerate(steps):
+        recorder.locals = dict(rewards=np.array([r]), dones=np.array([t == len(steps) - 1]), infos=[info])
+        recorder.num_timesteps = t + 1
+        recorder._on_step()
+    (ep,) = recorder.episodes
+    eq9 = sum(r - i["progress_reward"] - i["leave_reward"] for r, i in steps) / len(steps)
+    assert ep["eq9_reward_per_step"] == pytest.approx(eq9, rel=1e-12) and ep["reward_per_step"] > eq9 + 0.4

@@ -20,6 +20,7 @@ import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback
 
 from pathrl._checks import check_int
+from pathrl.envs._path_env import extra_reward
 from pathrl.envs.rewards import ALPHA
 
 #: Eq. 9's largest reward per step: ``alpha + pi`` (facing a target closer than 1/sqrt(alpha)).
@@ -130,8 +131,10 @@ class EpochRewardRecorder(BaseCallback):
 
     ``episodes`` is a list of dicts (``end_step``, ``ret``, ``length``, ``reward_per_step``,
     ``completion``, ``finished``, ``left_field``, the spinning metric, ``wall_fraction`` and
-    ``eq9_reward_per_step``, the reward per step without an exit penalty); :meth:`epochs` groups them. Works with PPO and the off-policy
-    algorithms alike (it reads ``rewards``, ``dones`` and ``infos`` of every vectorised step).
+    ``eq9_reward_per_step``, the reward per step of Eq. 9 alone: without the exit penalty and
+    the progress term, :func:`~pathrl.envs._path_env.extra_reward`); :meth:`epochs` groups them.
+    Works with PPO and the off-policy algorithms alike (it reads ``rewards``, ``dones`` and
+    ``infos`` of every vectorised step).
     """
 
     def __init__(self, steps_per_epoch: int, verbose: int = 0):
@@ -158,7 +161,7 @@ class EpochRewardRecorder(BaseCallback):
             self._rot[i] += w * 0.1
             self._spin[i] += abs(w) > SPIN_OMEGA and abs(u) * 0.1 < SPIN_STEP
             self._wall[i] += bool(info.get("at_wall", False))
-            self._pen[i] += info.get("leave_reward", 0.0)
+            self._pen[i] += extra_reward(info)
         for i in np.flatnonzero(dones):
             info = infos[i]
             length = int(self._len[i])
@@ -260,14 +263,16 @@ def run_episode(policy, env, seed: int, deterministic: bool = True, settle: floa
     of the commanded velocities. ``speeds`` and ``curvature_ahead`` are the forward velocity and
     :func:`upcoming_curvature` (over ``curvature_window`` m, by default the env's lookahead: the
     stretch of path the robot's observation reaches) at each step after reaching the path.
-    Measured: pure pursuit's correlation is -0.34 to -0.43 over 0.3 m (3 random polylines), -0.2
-    over 0.5 m, about 0 over 1 m: it slows at a turn, as far ahead as it sees.
+    ``eq9_reward_per_step`` leaves out the reward beyond Eq. 9 (the exit penalty, the progress
+    term: :func:`~pathrl.envs._path_env.extra_reward`). Measured: pure pursuit's correlation is
+    -0.34 to -0.43 over 0.3 m (3 random polylines), -0.2 over 0.5 m, about 0 over 1 m: it slows
+    at a turn, as far ahead as it sees.
     """
     if curvature_window is None:
         curvature_window = env.lookahead
     obs, _ = env.reset(seed=int(seed))
     rewards, progress = [], [env.tracker.s if env.tracker.started else -np.inf]
-    omegas, speeds, walls, penalty = [], [], 0, 0.0
+    omegas, speeds, walls, extra = [], [], 0, 0.0
     info = {"finished": False, "left_field": False, "completion": 0.0}
     while True:
         action, _ = policy.predict(obs, deterministic=deterministic)
@@ -276,7 +281,7 @@ def run_episode(policy, env, seed: int, deterministic: bool = True, settle: floa
         omegas.append(info["omega"])
         speeds.append(info["u"])
         walls += bool(info.get("at_wall", False))
-        penalty += info.get("leave_reward", 0.0)
+        extra += extra_reward(info)  # the reward beyond Eq. 9
         progress.append(env.tracker.s if env.tracker.started else -np.inf)
         if terminated or truncated:
             break
@@ -293,7 +298,7 @@ def run_episode(policy, env, seed: int, deterministic: bool = True, settle: floa
         ret=float(np.sum(rewards)),
         length=n,
         reward_per_step=float(np.mean(rewards)),
-        eq9_reward_per_step=float((np.sum(rewards) - penalty) / n),
+        eq9_reward_per_step=float((np.sum(rewards) - extra) / n),
         completion=float(info["completion"]),
         finished=bool(info["finished"]),
         left_field=bool(info["left_field"]),

@@ -1,5 +1,5 @@
 """What the two path-following envs share: path sampling, progress, Eq. 9, Eq. 11, the exit
-rule, rendering.
+rule, the optional progress term, rendering.
 
 :class:`PathFollowingEnv` is a base class. A subclass sets its action space and says how an
 action becomes the unicycle's velocities ``(u, omega)``; everything else is common. The step
@@ -77,6 +77,17 @@ def leave_penalty(gamma: float, alpha: float = ALPHA) -> float:
     return -(float(alpha) + math.pi) / (1.0 - gamma)
 
 
+#: The ``info`` keys of the reward a step pays beyond Eq. 9 (the exit penalty, the progress
+#: term); :func:`extra_reward` sums them.
+EXTRA_REWARD_KEYS = ("leave_reward", "progress_reward")
+
+
+def extra_reward(info) -> float:
+    """The part of a step's reward that is not Eq. 9, from its ``info`` (0 for keys it lacks):
+    the reward minus this is Eq. 9 alone."""
+    return sum(info.get(k, 0.0) for k in EXTRA_REWARD_KEYS)
+
+
 def to_range(a: float, low: float, high: float) -> float:
     """Map a policy action in [-1, 1] (clipped) linearly onto [low, high]."""
     return low + 0.5 * ((-1.0 if a < -1.0 else (1.0 if a > 1.0 else a)) + 1.0) * (high - low)
@@ -108,6 +119,17 @@ class PathFollowingEnv(gym.Env):
     ``info["left_field"]`` is True on a step that ended the episode by leaving (never with
     ``"clamp"``); ``info["leave_reward"]`` is the penalty paid on that step (else 0), so that
     Eq. 9's own reward can be told apart from it.
+
+    The progress term, ``progress_reward`` (default 0: the reward is Eq. 9 exactly): each step
+    also pays ``progress_reward * (s_new - s_old) / (u_max * dt)``, with ``s`` the tracker's
+    progress along the path (arclength; 0 until the robot has reached ``p(0)``) and ``u_max``
+    the subclass's largest forward speed (:attr:`u_max`), so driving along the path at full
+    speed pays ``progress_reward`` a step. Why: Eq. 9 pays a step on the path about the same at
+    any speed (the target stays ``lookahead`` ahead) and nothing for progress, and reaching the
+    path's end ends the episode, so the slower the robot, the more steps it is paid: Eq. 9 makes
+    creeping at the speed floor optimal (the trained policies do, see
+    ``results/path_following/NOTES.md``). ``info["progress_reward"]`` is the amount paid that
+    step; :func:`extra_reward` sums it with ``info["leave_reward"]``.
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
@@ -131,6 +153,7 @@ class PathFollowingEnv(gym.Env):
         on_leave: str = "terminate",
         gamma: float = 0.99,
         leave_reward: float | None = None,
+        progress_reward: float = 0.0,
         render_mode: str | None = None,
     ):
         self.lookahead = check_positive("lookahead", lookahead)
@@ -149,6 +172,9 @@ class PathFollowingEnv(gym.Env):
             self.leave_reward = leave_penalty(self.gamma, self.alpha)
         else:
             self.leave_reward = check_real("leave_reward", leave_reward)
+        self.progress_reward = check_real("progress_reward", progress_reward, low=0.0)
+        #: the progress term's reward per metre of progress, ``progress_reward / (u_max dt)``
+        self.progress_per_metre = self.progress_reward / (self.u_max * self.dt)
         if render_mode not in (None, *self.metadata["render_modes"]):
             raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
         self.render_mode = render_mode
@@ -187,6 +213,11 @@ class PathFollowingEnv(gym.Env):
         self._sampler = make_sampler(path)
 
     # ------------------------------------------------------------ subclass hooks
+    @property
+    def u_max(self) -> float:
+        """The largest forward speed ``|u|`` an action can command (sets the progress term's scale)."""
+        raise NotImplementedError
+
     def velocities(self, action) -> tuple[float, float, dict]:
         """``(u, omega, info)`` for a policy action; the subclass defines the action's meaning."""
         raise NotImplementedError
@@ -283,6 +314,7 @@ class PathFollowingEnv(gym.Env):
         self.trajectory.append(pose)
         h = self.tracked_point()
         self._tracked = (pose, h)  # as :meth:`_update_tracker`, inlined
+        s_old = tracker.s  # 0 until the tracker has started
         tracker.advance(h[0], h[1])
         rel = self._relative(tracker.target_points(self.n_targets))
         rx, ry = rel[0], rel[1]  # :meth:`reward`, inlined
@@ -291,6 +323,10 @@ class PathFollowingEnv(gym.Env):
         if out and self.on_leave == "penalty":
             penalty = self.leave_reward
             reward += penalty
+        bonus = 0.0  # the progress term (0 by default: Eq. 9 exact)
+        if self.progress_per_metre:
+            bonus = self.progress_per_metre * (tracker.s - s_old)
+            reward += bonus
         terminated = tracker.finished or out
         limit = self.max_episode_steps  # None under gymnasium.make: its TimeLimit ends the episode
         truncated = (not terminated) and limit is not None and self._t >= limit
@@ -302,6 +338,7 @@ class PathFollowingEnv(gym.Env):
             "left_field": out,
             "at_wall": at_wall,
             "leave_reward": penalty,
+            "progress_reward": bonus,
             "cross_track_error": tracker.error,
             **extra,
         }

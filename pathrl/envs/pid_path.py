@@ -31,7 +31,8 @@ Eqs. 1-3 with Euler steps of ``dt``, as in ``UnicyclePath-v0``.
 then ``e`` and the clipped integral of ``e``.
 
 ### Reward
-Eq. 9, as in ``UnicyclePath-v0``, with ``omega`` from Eq. 14.
+Eq. 9, as in ``UnicyclePath-v0``, with ``omega`` from Eq. 14; so is the optional progress term
+``progress_reward`` (default 0), scaled by ``u_max = speed`` (Eqs. 13-14 give ``|u| <= speed``).
 
 ### Starting state, episode end
 As in ``UnicyclePath-v0``, the exit rule ``on_leave`` included (with ``"clamp"`` the robot is
@@ -102,6 +103,11 @@ class UnicyclePIDEnv(PathFollowingEnv):
         self._approach_line = None  # the approach as (ox, oy, length, tangent, normal), set at reset
         self._e_prev = 0.0
         self._e_int = 0.0
+
+    @property
+    def u_max(self) -> float:
+        """``speed``: the point moves at ``speed``, so Eq. 13 gives ``|u| <= speed``."""
+        return self.speed
 
     def tracked_point(self) -> tuple[float, float]:
         """The holonomic point ``epsilon`` ahead of the robot."""

@@ -26,6 +26,14 @@ Eq. 9 exactly (:func:`pathrl.envs.rewards.path_following_reward`), with ``theta`
 to the first target in the robot's frame, ``d_goal`` its distance, ``omega`` the commanded
 rotational velocity and ``alpha = 10``. Its per-step maximum is ``10 + pi``.
 
+Eq. 9 pays every step near the target and nothing for progress, and the path's end ends the
+episode, so creeping at the slowest speed (0.2 m/s) is optimal under it. ``progress_reward``
+(default 0: Eq. 9 exactly) adds ``progress_reward * (s_new - s_old) / (u_max dt)`` a step, with
+``s`` the tracker's progress along the path (0 until the robot reaches ``p(0)``) and ``u_max``
+the largest ``|u|`` of ``u_range``: full speed along the path pays ``progress_reward`` a step.
+``info["progress_reward"]`` is the amount paid, ``info["leave_reward"]`` the exit penalty
+(below), so that Eq. 9's own reward can be told apart.
+
 ### Starting state
 A pose uniform in the field (0.5 inside its edges) with a uniform heading; the path is drawn
 from the path sampler at every reset (``options={"path": ..., "pose": ...}`` fixes either).
@@ -51,7 +59,7 @@ switch it between episodes with ``env.set_path_sampler``), ``lookahead=0.5``, ``
 ``goal_tolerance=0.3``, ``max_episode_steps=400``, ``rotation_penalty=True`` (False drops
 Eq. 9's R_rotation, for the reward-shaping notebook), ``on_leave="terminate"`` (``"penalty"``,
 ``"clamp"``), ``gamma=0.99`` (only sets the default ``leave_reward``), ``leave_reward=None``,
-``render_mode=None``.
+``progress_reward=0`` (>= 0; the progress term above), ``render_mode=None``.
 """
 
 from __future__ import annotations
@@ -71,6 +79,11 @@ class UnicyclePathEnv(PathFollowingEnv):
         self.omega_range = check_interval("omega_range", omega_range)
         super().__init__(path=path, **kwargs)
         self.action_space = gym.spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
+
+    @property
+    def u_max(self) -> float:
+        """The largest ``|u|`` of ``u_range``."""
+        return max(abs(self.u_range[0]), abs(self.u_range[1]))
 
     def velocities(self, action):
         a_u, a_omega = check_action(action, (2,))

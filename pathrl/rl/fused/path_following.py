@@ -77,9 +77,11 @@ def episode_records(result: dict) -> list[dict]:
     :class:`pathrl.analysis.path_metrics.EpochRewardRecorder` records them on SB3 (its
     ``episodes``, with the same keys and formulas: ``end_step``, ``ret``, ``length``,
     ``reward_per_step``, ``completion``, ``finished``, ``left_field``, ``spin_fraction``, ``turns``,
-    ``wall_fraction``, ``eq9_reward_per_step``), so that a recorder given them
-    (``recorder.episodes = episode_records(result)``) groups them into epochs as it does SB3's."""
+    ``wall_fraction``, ``eq9_reward_per_step``: Eq. 9 alone, without the exit penalty and the
+    progress term), so that a recorder given them (``recorder.episodes = episode_records(result)``)
+    groups them into epochs as it does SB3's."""
     from pathrl.analysis.path_metrics import SPIN_OMEGA, SPIN_STEP
+    from pathrl.envs._path_env import EXTRA_REWARD_KEYS
 
     info = result["infos"]
     w, u = info["omega"].astype(np.float64), info["u"].astype(np.float64)
@@ -87,14 +89,14 @@ def episode_records(result: dict) -> list[dict]:
     out = []
     for end, length, ret in zip(result["episode_ends"], result["episode_lengths"], result["episode_returns"]):
         a, b, last = end - length, end, end - 1
-        penalty = float(info["leave_reward"][a:b].astype(np.float64).sum())
+        extra = sum(float(info[k][a:b].astype(np.float64).sum()) for k in EXTRA_REWARD_KEYS)  # not Eq. 9
         out.append(dict(
             end_step=int(end), ret=float(ret), length=int(length), reward_per_step=float(ret / length),
             completion=float(info["completion"][last]), finished=bool(info["finished"][last]),
             left_field=bool(info["left_field"][last]), spin_fraction=float(spin[a:b].sum() / length),
             turns=float(abs((w[a:b] * 0.1).sum()) / (2 * np.pi)),
             wall_fraction=float(info["at_wall"][a:b].sum() / length),
-            eq9_reward_per_step=float((ret - penalty) / length)))
+            eq9_reward_per_step=float((ret - extra) / length)))
     return out
 
 

@@ -29,7 +29,9 @@ vertices, built in numpy from the samplers of :mod:`pathrl.envs.paths` by :func:
 
 Episode (as the numpy env): the observation is the ``n_targets`` targets in the robot's frame,
 clipped to twice the field's width; the reward of a step is Eq. 9 of the state reached, plus
-``leave_reward`` on the step that leaves the field under ``on_leave="penalty"``; ``terminated``
+``leave_reward`` on the step that leaves the field under ``on_leave="penalty"``, plus the
+progress term ``progress_reward * (s_new - s_old) / (u_max dt)`` (off by default, Eq. 9 exact;
+see :class:`~pathrl.envs._path_env.PathFollowingEnv`); ``terminated``
 when the path is finished or the robot left the field ("terminate", "penalty"; with "clamp" it
 is held inside); ``truncated`` at ``max_episode_steps`` unless terminated. :func:`step` does not
 reset; :func:`step_autoreset` does, at either end, as SB3's vectorised env, returning the state
@@ -166,7 +168,8 @@ def project(path: PathArrays, px, py, s_lo, s_hi):
 @dataclass(frozen=True)
 class EnvParams:
     """The settings of a :class:`~pathrl.envs.unicycle.UnicyclePathEnv`, as its attributes hold
-    them (``leave_reward`` resolved from ``gamma``; ``obs_bound`` is twice the field's width).
+    them (``leave_reward`` resolved from ``gamma``; ``obs_bound`` is twice the field's width;
+    ``progress_per_metre`` is the progress term's ``progress_reward / (u_max dt)``).
     No defaults here: make it with :func:`make_params` or :meth:`from_env`, so the env's defaults
     and checks are the only ones. Hashable: pass it to :func:`jax.jit` as a static argument."""
 
@@ -180,6 +183,8 @@ class EnvParams:
     rotation_penalty: bool
     on_leave: str
     leave_reward: float
+    progress_reward: float
+    progress_per_metre: float
     u_range: tuple[float, float]
     omega_range: tuple[float, float]
     obs_bound: float
@@ -189,7 +194,7 @@ class EnvParams:
         """The settings of ``env`` (a :class:`~pathrl.envs.unicycle.UnicyclePathEnv`)."""
         return cls(env.lookahead, env.n_targets, env.alpha, tuple(env.field), env.dt, env.goal_tolerance,
                    env.max_episode_steps, env.rotation_penalty, env.on_leave, env.leave_reward,
-                   tuple(env.u_range), tuple(env.omega_range), env._obs_bound)
+                   env.progress_reward, env.progress_per_metre, tuple(env.u_range), tuple(env.omega_range), env._obs_bound)
 
     @property
     def obs_dim(self) -> int:
@@ -234,6 +239,7 @@ class Info(NamedTuple):
     left_field: jax.Array
     at_wall: jax.Array
     leave_reward: jax.Array
+    progress_reward: jax.Array
     cross_track_error: jax.Array
 
 
@@ -341,11 +347,14 @@ def step(state: EnvState, action, params: EnvParams) -> tuple[EnvState, Transiti
     rx, ry = rel[0, 0], rel[0, 1]
     reward = _eq9(_M.atan2(ry, rx), _M.hypot(rx, ry), omega, params.alpha, params.rotation_penalty, _M)
     penalty = jnp.where(out, params.leave_reward, 0.0) if params.on_leave == "penalty" else jnp.zeros(())
-    reward = reward + penalty
+    # the progress term, Eq. 9 exact when off (the tracker's s stays 0 until it has started)
+    bonus = params.progress_per_metre * (s - state.s) if params.progress_per_metre else jnp.zeros(())
+    reward = reward + penalty + bonus
     terminated = finished | out
     limit = params.max_episode_steps
     truncated = no if limit is None else ~terminated & (new.t >= limit)
-    info = Info(u, omega, jnp.where(started, s / state.path.length, 0.0), finished, out, at_wall, penalty, error)
+    info = Info(u, omega, jnp.where(started, s / state.path.length, 0.0), finished, out, at_wall, penalty, bonus,
+                error)
     tr = Transition(observation(state, params), action, reward.astype(jnp.float32), _observation(rel, params),
                     terminated, truncated, info)
     return new, tr
