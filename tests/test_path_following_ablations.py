@@ -109,6 +109,10 @@ def test_ablation_grids():
     assert any(j.name.startswith("classical-path") for j in f3)
     rot = ab.make_jobs("rotation", dict(s, n_eval_star=10))
     assert {j.kwargs["env_kwargs"]["rotation_penalty"] for j in rot if "algo" in j.kwargs} == {True, False}
+    progress = [j for j in rot if "progress_reward" in j.kwargs.get("env_kwargs", {})]  # the creeping check
+    assert len(progress) == 5 and {j.kwargs["env_kwargs"]["progress_reward"] for j in progress} == {ab.PROGRESS_REWARD}
+    assert all("prog3" in j.name for j in progress) and not any("progress_reward" in j.kwargs["env_kwargs"] for j in jobs)
+    assert {j.kwargs["env_kwargs"]["on_leave"] for j in f3 if "algo" in j.kwargs} == {ab.FIGURE3_EXIT_RULE}
     assert sum("algo" in j.kwargs for j in ab.make_jobs("curriculum", dict(s, seeds=10))) == 40
     with pytest.raises(ValueError, match="ablation"):
         ab.settings("nope")
@@ -148,7 +152,7 @@ def test_cli_ablation_bad_input(capsys, tmp_path):
 
     assert main(["reproduce", "path-following", "--ablation", "rotation", "--report-only", "--quick",
                  "--out", str(tmp_path)]) == 0  # runs nothing, reports the finished jobs: none
-    assert "Finished jobs: 0 of 3" in (tmp_path / "README.md").read_text()
+    assert "Finished jobs: 0 of 4" in (tmp_path / "README.md").read_text()
     assert not list(tmp_path.glob("*.json"))
 
     assert main(["reproduce", "path-following", "--ablation", "exit_trap", "--steps", "10"]) == 2

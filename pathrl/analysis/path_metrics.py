@@ -320,6 +320,10 @@ def evaluate(policy, env, seeds, deterministic: bool = True, settle: float = 0.0
     return [run_episode(policy, env, s, deterministic, settle) for s in seeds]
 
 
+#: A forward speed below this is at UnicyclePath's 0.2 m/s floor (float32 actions land just above it).
+AT_SPEED_FLOOR = 0.21
+
+
 def summarize(episodes: list[dict]) -> dict[str, float]:
     """The metrics over episodes.
 
@@ -330,7 +334,9 @@ def summarize(episodes: list[dict]) -> dict[str, float]:
     ``n_cte``: the episodes whose ``mean_cte`` is defined (they reached the path); the others are
     counted there, never dropped silently. ``mean_cte_all``: over whole episodes, all of them.
     ``speed_curvature_r``: :func:`speed_curvature_correlation` over all steps after reaching the
-    path. ``reward_per_step``, ``left_field_rate``, ``spin_fraction``, ``turns`` as named.
+    path; ``mean_speed`` and ``floor_fraction`` (steps below :data:`AT_SPEED_FLOOR`, i.e. at the
+    0.2 m/s floor) over the same steps (NaN if no episode reached the path). ``reward_per_step``,
+    ``left_field_rate``, ``spin_fraction``, ``turns`` as named.
     """
     if not episodes:
         raise ValueError("episodes must not be empty")
@@ -341,7 +347,10 @@ def summarize(episodes: list[dict]) -> dict[str, float]:
     def nanmean(x):
         return float(np.mean(x[~np.isnan(x)])) if np.any(~np.isnan(x)) else np.nan
 
+    speeds = np.concatenate([ep["speeds"] for ep in episodes]) if "speeds" in episodes[0] else np.zeros(0)
     return dict(
+        mean_speed=float(speeds.mean()) if speeds.size else np.nan,
+        floor_fraction=float(np.mean(speeds < AT_SPEED_FLOOR)) if speeds.size else np.nan,
         n_episodes=len(episodes),
         completion_rate=float(col("finished").mean()),
         completion=float(col("completion").mean()),

@@ -566,6 +566,7 @@ def speed_curvature_rows(results: dict, configs=CONFIGS, kind: str = "random") -
     (below 0.21 m/s; the floor is 0.2); then the mean over runs with a bootstrap interval and n,
     where a run at one constant speed has an undefined correlation and is counted as such."""
     from pathrl.analysis.path_metrics import (
+        AT_SPEED_FLOOR,
         mean_interval,
         replay_speed_curvature,
         speed_curvature_correlation,
@@ -582,7 +583,7 @@ def speed_curvature_rows(results: dict, configs=CONFIGS, kind: str = "random") -
                 continue
             u = np.concatenate([p[0] for p in pairs])
             k = np.concatenate([p[1] for p in pairs])
-            per_run.append((speed_curvature_correlation(u, k), float(u.mean()), float(np.mean(u < 0.21)), len(pairs)))
+            per_run.append((speed_curvature_correlation(u, k), float(u.mean()), float(np.mean(u < AT_SPEED_FLOOR)), len(pairs)))
         if per_run:
             r_, speed, floor, n_eps = zip(*per_run)
             rows.append(dict(method=label, episodes=int(sum(n_eps)), r=mean_interval(r_), speed=mean_interval(speed),

@@ -13,9 +13,10 @@ with a table (per cell: mean over seeds and a 95% bootstrap interval, with its n
 - ``figure3``: Fig. 3 at the paper's settings (Spinning Up preset, the paper's networks, the
   exit rule :data:`FIGURE3_EXIT_RULE`, 15 warm-up epochs of 4000 steps on the line, then random
   polylines, :data:`FIGURE3_EPOCHS` epochs in all), PPO and DDPG, 5 seeds.
-- ``rotation``: Eq. 9 with and without its rotation term, PPO (Spinning Up preset) for 2e5 steps
-  on random polylines, 5 seeds each; the spinning metric of
-  :func:`pathrl.analysis.path_metrics.spinning`.
+- ``rotation``: Eq. 9 with and without its rotation term, and with a progress term
+  (:data:`PROGRESS_REWARD`, the creeping check), PPO (Spinning Up preset) for 2e5 steps on random
+  polylines, 5 seeds each; the spinning metric of :func:`pathrl.analysis.path_metrics.spinning`,
+  speed and the speed-curvature correlation.
 - ``curriculum``: DDPG and PPO (Spinning Up preset) with and without the curriculum, 10 seeds,
   Figure 3's budget; the completion-rate difference with its bootstrap interval.
 
@@ -42,10 +43,19 @@ OUT = Path("results/path_following/ablations")
 #: Spinning Up's epoch (both algorithms' ``steps_per_epoch`` default) and Fig. 3's warm-up.
 EPOCH = 4000
 WARMUP_EPOCHS = 15
-#: The exit rule of the Figure 3 (and rotation, curriculum) runs. Provisional until the exit-trap
-#: grid is complete (NOTES.md): "penalty" keeps the episode's end at the field's edge, which the
-#: earlier runs had, and makes leaving worth no more than staying.
-FIGURE3_EXIT_RULE = "penalty"
+#: The exit rule of the Figure 3 (and rotation, curriculum) runs: "clamp", the field's edge a wall
+#: and the episode going on. Why: the paper never says that an episode ends at the field's edge,
+#: and of the three rules it is the only one under which PPO at the paper's settings (Spinning Up,
+#: gamma 0.99) stops ending its warm-up episodes by leaving; it covered the most line in the last
+#: warm-up epoch on the grid's first seeds (SB3's seed 0 and the fused seed 0: 0.68 and 0.88,
+#: against 0.17 and 0.26 with the penalty and 0.04 and 0.03 terminating), chosen then and checked
+#: on the grid's 5 seeds (``ablations/exit_trap/README.md``, NOTES.md).
+FIGURE3_EXIT_RULE = "clamp"
+#: The progress term of the creeping variant (``rotation`` ablation; the envs' ``progress_reward``):
+#: full speed along the path pays 3 a step, about a quarter of Eq. 9's peak ``10 + pi``, so that
+#: tracking still pays most, and under gamma 0.99 a robot at 1 m/s earns about 5x the progress
+#: return of one at the 0.2 m/s floor.
+PROGRESS_REWARD = 3.0
 #: Epochs of the Figure 3 runs: the 15 warm-up epochs and 35 on random polylines (Spinning Up's
 #: PPO default is ``epochs=50``, ``ppo.py`` line 89; the paper gives no total).
 FIGURE3_EPOCHS = 50
@@ -70,6 +80,7 @@ class Cell:
     warmup_path: str = "line_edge"
     curriculum: bool = True
     rotation_penalty: bool = True
+    progress_reward: float = 0.0
     epochs: int = WARMUP_EPOCHS
     #: None: the fused backend where it runs the cell (:func:`~pathrl.experiments.path_following.job_backend`).
     backend: str | None = None
@@ -82,6 +93,8 @@ class Cell:
                  self.warmup_path if self.curriculum else "random"]
         if not self.rotation_penalty:
             parts.append("norot")
+        if self.progress_reward:
+            parts.append(f"prog{self.progress_reward:g}")
         return "-".join(parts) + f"-{self.epochs}x"
 
     @property
@@ -93,6 +106,8 @@ class Cell:
             bits.append("no curriculum")
         if not self.rotation_penalty:
             bits.append("no rotation term")
+        if self.progress_reward:
+            bits.append(f"progress term {self.progress_reward:g}")
         return ", ".join(bits)
 
     def agent_kwargs(self, steps_per_epoch: int) -> dict:
@@ -106,6 +121,8 @@ class Cell:
     def job(self, seed: int, steps_per_epoch: int, n_eval_random: int, n_eval_star: int) -> Job:
         env_kwargs = dict(lookahead=0.3, on_leave=self.on_leave, gamma=self.gamma,
                           rotation_penalty=self.rotation_penalty)
+        if self.progress_reward:  # only then, so that the other jobs keep their arguments
+            env_kwargs["progress_reward"] = self.progress_reward
         kwargs = dict(
             algo=self.algo, env_key="path", curriculum=self.curriculum, seed=seed,
             steps_per_epoch=steps_per_epoch, epochs=self.epochs, warmup_epochs=WARMUP_EPOCHS,
@@ -134,8 +151,11 @@ def figure3_cells() -> list[Cell]:
 
 
 def rotation_cells() -> list[Cell]:
-    return [Cell("ppo", "spinning_up", FIGURE3_EXIT_RULE, 0.99, curriculum=False, rotation_penalty=rot, epochs=50)
-            for rot in (True, False)]
+    """Eq. 9 as the paper has it, without its rotation term, and with the progress term added
+    (:data:`PROGRESS_REWARD`; does Eq. 9 make the policy creep?)."""
+    base = Cell("ppo", "spinning_up", FIGURE3_EXIT_RULE, 0.99, curriculum=False, epochs=50)
+    return [base, Cell(**{**base.__dict__, "rotation_penalty": False}),
+            Cell(**{**base.__dict__, "progress_reward": PROGRESS_REWARD})]
 
 
 def curriculum_cells() -> list[Cell]:
@@ -282,7 +302,7 @@ WARMUP_METRICS = [
 
 
 def _eval_metric(kind: str, key: str):
-    return lambda r: float(r[f"metrics_{kind}"][key]) if f"metrics_{kind}" in r else np.nan
+    return lambda r: float(r.get(f"metrics_{kind}", {}).get(key, np.nan))
 
 
 EVAL_METRICS = [
@@ -292,6 +312,8 @@ EVAL_METRICS = [
     ("spin_eval", "spinning steps (random, deterministic)", _eval_metric("random", "spin_fraction"), "{:.3f}"),
     ("turns", "full turns per episode (random)", _eval_metric("random", "turns"), "{:.1f}"),
     ("speed_curv", "corr(speed, curvature ahead) (random)", _eval_metric("random", "speed_curvature_r"), "{:.2f}"),
+    ("speed", "mean speed on the path [m/s] (random)", _eval_metric("random", "mean_speed"), "{:.2f}"),
+    ("floor", "steps at the 0.2 m/s floor (random)", _eval_metric("random", "floor_fraction"), "{:.2f}"),
 ]
 
 
@@ -549,10 +571,12 @@ def report(name: str, results: dict, out: Path, command: str, wall: float) -> st
         turns_train = ("turns_train", "full turns per training episode",
                        lambda r: _episode_weighted(r, "turns", slice(None)), "{:.1f}")
         metrics = [spin_train, turns_train] + EVAL_METRICS
-        with_rot, without = cells
-        lines += ["## With and without Eq. 9's rotation term", "", cell_table(cells, done, metrics, classical=True)[0],
-                  "", "## Without minus with", "",
-                  contrast_table([("no rotation term vs Eq. 9", without, with_rot)], done, metrics), ""]
+        eq9, without, progress = cells
+        lines += ["## Eq. 9, without its rotation term, and with a progress term", "",
+                  cell_table(cells, done, metrics, classical=True)[0],
+                  "", "## Each variant minus Eq. 9", "",
+                  contrast_table([("no rotation term vs Eq. 9", without, eq9),
+                                  (f"progress term {PROGRESS_REWARD:g} vs Eq. 9", progress, eq9)], done, metrics), ""]
         plot_curves([("Rotation term", cells)], done, out / "curves.png")
         figs = ["curves.png"]
     elif name == "backend_check":
