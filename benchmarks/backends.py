@@ -13,6 +13,12 @@ first runs a warm-up (``learning_starts`` + 300 env steps, or one offline call) 
 a fused run's first chunk of 1000 steps compiles it and is not timed.
 
 Targets (issue 15): SAC at least 3x faster per env step on sbx, PPS's offline steps at least 4x.
+
+``--path-following [--epochs 4]`` times instead what an exit-trap job of the path-following ablations
+costs (:mod:`pathrl.experiments.path_following_ablations`): PPO and DDPG at the "spinning_up" preset
+with the paper's networks on UnicyclePath, epochs of 4000 env steps on the line, SB3 against the
+fused backend, interleaved per round; CPU seconds of training per run, the fused compilation
+included (a run pays it), the per-epoch evaluations left out.
 """
 
 from __future__ import annotations
@@ -68,13 +74,55 @@ def offline_steps_per_second(backend: str, dataset, grad: int, seed: int) -> flo
     return grad / (time.perf_counter() - t0)
 
 
+def path_following_cpu(algo: str, backend: str, epochs: int, seed: int) -> float:
+    """CPU seconds of training of one exit-trap-like run (:func:`pathrl.experiments.path_following.train_run`
+    at the spinning_up preset, ``epochs`` epochs of 4000 steps on the line, one evaluation episode
+    per epoch and none after), its compilation included."""
+    from pathrl.experiments.path_following import train_run
+
+    r = train_run(algo, "path", True, seed=seed, steps_per_epoch=4000, epochs=epochs, warmup_epochs=epochs,
+                  n_eval_random=0, n_eval_star=0, n_epoch_eval=1, epoch_eval_steps=100, preset="spinning_up",
+                  net="paper", warmup_path="line_edge", backend=backend,
+                  env_kwargs=dict(lookahead=0.3, on_leave="terminate", gamma=0.99), agent_kwargs=dict(gamma=0.99))
+    return float(r["train_cpu_seconds"])
+
+
+def path_following_main(rounds: int, epochs: int) -> None:
+    rows: dict[tuple[str, str], list[float]] = {}
+    t_start = time.perf_counter()
+    print(f"path-following jobs: spinning_up preset, paper nets, UnicyclePath, {epochs} epochs of 4000 steps; "
+          f"{rounds} rounds; CPU seconds of training per run (fused: compilation included)")
+    for r in range(rounds):
+        for algo in ("ppo", "ddpg"):
+            for backend in (("sb3", "fused"), ("fused", "sb3"))[r % 2]:
+                value = path_following_cpu(algo, backend, epochs, r)
+                rows.setdefault((algo, backend), []).append(value)
+                print(f"  round {r + 1}: {algo:4s} {backend}: {value:8.1f} CPU-s", flush=True)
+    print(f"\n(measured in {time.perf_counter() - t_start:.0f} s)\n")
+    print("| algorithm | SB3 CPU-s per run, per round | fused CPU-s per run, per round | fused speed-up (medians) |")
+    print("|---|---|---|---|")
+    for algo in ("ppo", "ddpg"):
+        a, f = rows[(algo, "sb3")], rows[(algo, "fused")]
+        print(f"| {algo.upper()} | {', '.join(f'{v:.1f}' for v in a)} | {', '.join(f'{v:.1f}' for v in f)} "
+              f"| {np.median(a) / np.median(f):.1f}x |")
+
+
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--rounds", type=int, default=3)
     ap.add_argument("--steps", type=int, default=3000, help="timed env steps per online run")
     ap.add_argument("--grad", type=int, default=6000, help="timed offline gradient steps per PPS run (SB3)")
     ap.add_argument("--transitions", type=int, default=20_000, help="RRT transitions in PPS's buffer")
+    ap.add_argument("--path-following", action="store_true",
+                    help="time the path-following ablations' jobs (SB3 against fused) instead")
+    ap.add_argument("--epochs", type=int, default=4, help="--path-following: epochs of 4000 steps per run")
     args = ap.parse_args(argv)
+    if args.path_following:
+        if args.rounds < 1 or args.epochs < 1:
+            raise SystemExit("benchmarks/backends.py: --rounds and --epochs must be >= 1")
+        jax_single_thread()
+        single_thread()
+        return path_following_main(args.rounds, args.epochs)
     if not installed("sbx"):
         raise SystemExit("benchmarks/backends.py: sbx is not installed (pip install -e '.[fast]')")
     jax_single_thread()

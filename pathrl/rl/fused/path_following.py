@@ -21,6 +21,12 @@ PPO 0.089 ms an env step past compilation (SB3: 0.69 ms, 7.7x) and about 2.5 s f
 averaged over 4000 steps of which 1000 do not train, about 3.4 ms a training step, 12x), 7 s for
 the first 4000 with the compilation. At the preset's own 256x256 DDPG networks the arithmetic
 dominates: 2.5 ms a training step against SB3's 5.0 ms averaged (about 6.5 a training step).
+Whole runs, through :func:`pathrl.experiments.path_following.train_run` (``python benchmarks/backends.py
+--path-following --rounds 2 --epochs 4``, 2026-12-23, SB3 and fused interleaved beside two other
+jobs on 2 cores; CPU seconds of training per 16,000-step run, the compilation included): PPO 28.9 and
+34.4 on SB3 against 19.7 and 15.1 fused (1.8x; the 10 s of compilation is most of a short fused run),
+DDPG 133.4 and 154.8 against 29.9 and 24.9 (5.3x). A 60,000-step exit-trap job: PPO about 160 CPU-s on
+SB3 against 41 fused, DDPG 183 against 69 (one run each, not interleaved).
 
 Differences from the SB3 run (beside those of the algorithms, :mod:`pathrl.rl.fused.ppo` and
 :mod:`pathrl.rl.fused.ddpg`, and of the env, :mod:`pathrl.rl.fused.unicycle_env`):
