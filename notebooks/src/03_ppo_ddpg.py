@@ -278,11 +278,16 @@ if exit_runs:
 # of $-(10+\pi)/(1-\gamma)$, the value of earning the peak for ever: leaving fell from 90-100% of the episodes to 20-30%, but PPO
 # still earned below 0 per step. So the exit rule is one factor, not the whole answer. The environment now takes the exit rule as
 # an argument (`on_leave="terminate"`, `"penalty"` or `"clamp"`), and issue 17's ablation
-# (`results/path_following/ablations/exit_trap/`, one seed per cell so far: leads, not results) finds the same direction at
-# Spinning Up's settings: with the penalty, leaving falls to 10% of the episodes by the last warm-up epoch and the policy then
-# finishes 4 of 5 random polylines, against 100% leaving and none finished under the old rule. A shorter horizon is not settled:
-# a one-seed probe with SB3's PPO and $\gamma = 0.95$ stopped leaving, a one-seed run at Spinning Up's settings with $\gamma = 0.95$
-# still left in 71% of its last epoch's episodes (`results/path_following/NOTES.md`). More seeds will settle both.
+# (`results/path_following/ablations/exit_trap/`: PPO at Spinning Up's settings and at SB3's defaults, 5 seeds a cell, mean
+# [95% interval]) settles the direction. At Spinning Up's settings and $\gamma = 0.99$, 94% [91%, 97%] of the warm-up episodes
+# end by leaving under the old rule, and 73% [63%, 84%] still do with the penalty; with `"clamp"` (the edge is a wall and the
+# episode goes on) none can, and the line covered in the last warm-up epoch rises from 7% to 65% [32%, 87%]. The penalty makes
+# leaving worth nothing, but PPO has to *learn* that from its returns within the warm-up; the clamp takes the choice away.
+# A shorter horizon helps SB3's PPO a lot ($\gamma = 0.95$: 83% of the line covered in the last epoch, against 5%) and
+# Spinning Up's little (19% against 7%). No cell comes near the paper's peak: the best, SB3's PPO with the clamp and
+# $\gamma = 0.95$, earns 8.9 per step deterministically (its last five warm-up epochs) and 7.1 in its best training
+# epoch, against $10 + \pi \approx 13.1$.
+# The clamp is the exit rule of the ablations' Figure 3 runs (`results/path_following/NOTES.md`).
 #
 # Given about DDPG's CPU time, $2 \times 10^5$ steps (third panel), PPO does get out: its deterministic episodes stop leaving
 # the field after epochs 53-63, it reaches 6.4-9.2 per step and finishes every path, keeping closer to it than DDPG (mean
