@@ -186,3 +186,14 @@ def test_quick_ablation_through_the_library_resumes(tmp_path):
     mtimes = {p.name: p.stat().st_mtime_ns for p in tmp_path.glob("*.json")}
     ab.reproduce("exit_trap", quick=True, out=tmp_path, cells=cells)
     assert mtimes == {p.name: p.stat().st_mtime_ns for p in tmp_path.glob("*.json")}
+
+
+def test_the_committed_figure3_runs_load_at_their_full_budget_in_quick_mode(tmp_path):
+    from matplotlib.figure import Figure
+
+    cells, done = ab.committed_runs("figure3")
+    assert [c.on_leave for c in cells] == [ab.FIGURE3_EXIT_RULE] * 2 and len(done) == 11  # 2 x 5 seeds + pure pursuit
+    assert all(r["train_steps"] == ab.FIGURE3_EPOCHS * ab.EPOCH for r in done.values() if not r.get("tracker"))
+    fig, lines = ab.committed_figure3()
+    assert isinstance(fig, Figure) and any("PPO's mean curve is at or above DDPG's" in line for line in lines)
+    assert ab.committed_figure3(folder=tmp_path) == (None, [])  # nothing committed there: nothing drawn

@@ -33,6 +33,7 @@ from IPython.display import Markdown, display
 from pathrl.analysis.figures import save_figure
 from pathrl.config import budget, mode_label
 from pathrl.experiments import path_following as pf
+from pathrl.experiments import path_following_ablations as ab
 from pathrl.rl import objectives
 from pathrl.rl.advantages import gae
 from pathrl.widgets import ppo_panels as pp
@@ -287,7 +288,25 @@ if exit_runs:
 # Spinning Up's little (19% against 7%). No cell comes near the paper's peak: the best, SB3's PPO with the clamp and
 # $\gamma = 0.95$, earns 8.9 per step deterministically (its last five warm-up epochs) and 7.1 in its best training
 # epoch, against $10 + \pi \approx 13.1$.
-# The clamp is the exit rule of the ablations' Figure 3 runs (`results/path_following/NOTES.md`).
+# The clamp is the exit rule of the ablations' Figure 3 runs (`results/path_following/NOTES.md`): the paper's Figure 3 at its
+# own settings (Spinning Up's PPO and DDPG, the paper's networks, epochs of 4000 steps, 15 on the line, then random
+# polylines; 5 seeds each, committed by `pathrl reproduce path-following --ablation figure3`, not retrained here):
+
+# %%
+fig3, fig3_lines = ab.committed_figure3()  # loaded from results/path_following/ablations/figure3
+if fig3 is not None:
+    save_figure(fig3, "03_figure3_paper_settings")
+    display(fig3, Markdown("\n".join(fig3_lines)))
+
+# %% [markdown]
+# Figure 3 is **not reproduced**. With the trap removed, PPO still climbs slowly: its mean warm-up curve peaks at 0.7 per step
+# against DDPG's 7.3, and lies at or above DDPG's in 2 of the 15 warm-up epochs. On random polylines DDPG levels off near 10 per
+# step by epoch 30; PPO reaches about 7.5 by epoch 50, and both then finish nearly every random path. The paper's order is
+# reversed at equal steps, and the ablation above names the factors we can measure: the exit rule (the trap), and Spinning Up's
+# update, which earns less Eq. 9 reward in the warm-up than SB3's defaults in 5 of the 6 comparable cells (intervals
+# excluding 0). The peak itself is hard to reach in this
+# environment: pure pursuit, a hand-written tracker, earns 6.9 per step on the line, because Eq. 9 pays $10 + \pi$ only while the
+# robot heads at a target closer than $1/\sqrt{10}$ m, and the approach from the start pose pays less.
 #
 # Given about DDPG's CPU time, $2 \times 10^5$ steps (third panel), PPO does get out: its deterministic episodes stop leaving
 # the field after epochs 53-63, it reaches 6.4-9.2 per step and finishes every path, keeping closer to it than DDPG (mean

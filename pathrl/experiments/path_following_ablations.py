@@ -406,17 +406,18 @@ def _curves(cells, results: dict, key: str) -> dict:
     return out
 
 
-def plot_curves(panels, results: dict, path, warmup_epochs=None, eq9: bool = False) -> None:
+def plot_curves(panels, results: dict, path=None, warmup_epochs=None, eq9: bool = False):
     """Fig. 3-style curves (training episodes, top; deterministic policy, bottom), one column per
     ``(title, cells)`` panel, with the ``10 + pi`` peak. ``eq9``: Eq. 9's reward without the exit
-    penalty (the paper's curve), else the reward the agent was given."""
+    penalty (the paper's curve), else the reward the agent was given. Saved to ``path`` and
+    closed if given; else returned (None when no panel has a run)."""
     import matplotlib.pyplot as plt
 
     from pathrl.analysis.path_metrics import plot_reward_curves
 
     panels = [(t, cs) for t, cs in panels if any(_runs(c, results) for c in cs)]
     if not panels:
-        return
+        return None
     fig, axes = plt.subplots(2, len(panels), figsize=(7 * len(panels), 8.4), squeeze=False)
     keys = (("epoch_eq9_reward_per_step", "training episodes, Eq. 9 without the exit penalty"),
             ("epoch_det_eq9_reward_per_step", "deterministic policy, Eq. 9 without the exit penalty")) if eq9 else \
@@ -426,8 +427,34 @@ def plot_curves(panels, results: dict, path, warmup_epochs=None, eq9: bool = Fal
             plot_reward_curves(_curves(cs, results, key), warmup_epochs, 0.3, ax=ax, title=f"{title}: {what}",
                                xlabel=f"epoch ({EPOCH} env steps)")
     fig.tight_layout()
+    plt.close(fig)  # shown where it is displayed (a notebook's inline backend would show it twice)
+    if path is None:
+        return fig
     fig.savefig(path, dpi=100, bbox_inches="tight")
-    plt.close(fig)
+    return None
+
+
+def committed_runs(name: str, folder=None) -> tuple[list[Cell], dict]:
+    """The committed runs of ablation ``name`` at its full budget, whatever the budget mode (quick
+    mode's jobs have other names): ``(cells, {job name: result})``, finished jobs only, from
+    ``results/path_following/ablations/NAME`` (or ``folder``); nothing is trained."""
+    from pathrl.experiments.runner import load_result
+    from pathrl.resources import results_dir
+
+    folder = Path(results_dir(f"path-following/ablations/{name}") if folder is None else folder)
+    a = ABLATIONS[name]
+    s = dict(steps_per_epoch=EPOCH, seeds=a["seeds"], n_eval_random=a["n_eval_random"], n_eval_star=a["n_eval_star"])
+    cells = a["cells"]()
+    done = {j.name: r for j in make_jobs(name, s, cells) if (r := load_result(folder, j.name)) is not None}
+    return cells, done
+
+
+def committed_figure3(folder=None) -> tuple:
+    """The committed ``figure3`` runs as its report draws them: ``(figure or None, the lines of
+    :func:`figure3_numbers`)``; nothing is trained."""
+    cells, done = committed_runs("figure3", folder)
+    fig = plot_curves([("Fig. 3 at the paper's settings", cells)], done, None, WARMUP_EPOCHS, eq9=True)
+    return fig, figure3_numbers(done, cells) if done else []
 
 
 def plot_cells(rows: list[dict], keys, path, title: str) -> None:
@@ -457,12 +484,13 @@ def plot_cells(rows: list[dict], keys, path, title: str) -> None:
     plt.close(fig)
 
 
-def figure3_numbers(results: dict) -> list[str]:
+def figure3_numbers(results: dict, cells=None) -> list[str]:
     """The "must show" of Fig. 3: PPO's best warm-up epoch against 85% of ``10 + pi``, and the
-    share of warm-up epochs in which PPO's mean curve is at or above DDPG's."""
+    share of warm-up epochs in which PPO's mean curve is at or above DDPG's. ``cells``: the PPO and
+    DDPG cells (default: :func:`ablation_cells` of ``"figure3"``, at this budget mode's epochs)."""
     from pathrl.analysis.path_metrics import PEAK_REWARD, difference_interval, format_interval
 
-    ppo, ddpg = ablation_cells("figure3")
+    ppo, ddpg = ablation_cells("figure3") if cells is None else cells
     out = ["Reward per step of Eq. 9 alone (the exit penalty, paid once when leaving, is left out, as the "
            "paper's reward has none)."]
     key = "epoch_eq9_reward_per_step"
