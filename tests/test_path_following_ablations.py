@@ -197,3 +197,13 @@ def test_the_committed_figure3_runs_load_at_their_full_budget_in_quick_mode(tmp_
     fig, lines = ab.committed_figure3()
     assert isinstance(fig, Figure) and any("PPO's mean curve is at or above DDPG's" in line for line in lines)
     assert ab.committed_figure3(folder=tmp_path) == (None, [])  # nothing committed there: nothing drawn
+
+
+def test_the_rotation_report_counts_pure_pursuit_without_training_episodes(tmp_path):
+    eq9, norot, progress = ab.ablation_cells("rotation")
+    results = {f"{c.name}4000-s{i}": _fake_run(c, i, 5.0, 0.0) for c in (eq9, norot, progress) for i in range(2)}
+    results["classical-path-clamp-ev20x10"] = dict(tracker="pure pursuit", metrics_random=dict(completion_rate=1.0))
+    text = ab.report("rotation", results, tmp_path, "pathrl reproduce path-following --ablation rotation", 1.0)
+    row = next(line for line in text.splitlines() if line.startswith("| pure pursuit"))
+    assert "undefined (n=1; 1 undefined)" in row and "| 1.00 (n=1) |" in row  # no training episodes, said so
+    assert "progress term 3 vs Eq. 9" in text

@@ -267,6 +267,8 @@ def _nanmean(x) -> float:
 def _episode_weighted(r: dict, key: str, epochs=slice(0, WARMUP_EPOCHS)) -> float:
     """The mean of a per-episode quantity over the training episodes of ``epochs`` (the epoch
     means weighted by their numbers of episodes)."""
+    if f"epoch_{key}" not in r:  # a classical tracker: no training episodes
+        return np.nan
     v = np.asarray(r[f"epoch_{key}"], dtype=np.float64)[epochs]
     n = np.asarray(r["epoch_n_episodes"], dtype=np.float64)[epochs]
     ok = np.isfinite(v) & (n > 0)
