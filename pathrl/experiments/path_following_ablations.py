@@ -26,6 +26,7 @@ undefined (e.g. no cross-track error: it never reached the path) is counted as s
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -154,8 +155,8 @@ def rotation_cells() -> list[Cell]:
     """Eq. 9 as the paper has it, without its rotation term, and with the progress term added
     (:data:`PROGRESS_REWARD`; does Eq. 9 make the policy creep?)."""
     base = Cell("ppo", "spinning_up", FIGURE3_EXIT_RULE, 0.99, curriculum=False, epochs=50)
-    return [base, Cell(**{**base.__dict__, "rotation_penalty": False}),
-            Cell(**{**base.__dict__, "progress_reward": PROGRESS_REWARD})]
+    return [base, dataclasses.replace(base, rotation_penalty=False),
+            dataclasses.replace(base, progress_reward=PROGRESS_REWARD)]
 
 
 def curriculum_cells() -> list[Cell]:
@@ -183,7 +184,7 @@ def _first_pass(c: Cell) -> bool:
 def backend_check_cells() -> list[Cell]:
     """The exit-trap grid on SB3 (torch): the :data:`CHECKED` cells at every seed, the other cells
     of the grid's first pass (:func:`_first_pass`) at seed 0 only (``extra["seeds"]``)."""
-    return [Cell(**{**c.__dict__, "backend": "sb3", "extra": {} if _key(c) in CHECKED else {"seeds": 1}})
+    return [dataclasses.replace(c, backend="sb3", extra={} if _key(c) in CHECKED else {"seeds": 1})
             for c in exit_trap_cells() if _key(c) in CHECKED or _first_pass(c)]
 
 
@@ -353,21 +354,24 @@ def cell_table(cells, results: dict, metrics, classical: bool = False) -> tuple[
     return "\n".join(lines), rows
 
 
-def contrast_table(pairs, results: dict, metrics) -> str:
+def contrast_table(pairs, results: dict, metrics, results_b: dict | None = None, mark: str = "holds",
+                   head=("change", "runs")) -> str:
     """One row per ``(title, cell a, cell b)``: ``mean(a) - mean(b)`` for each metric, with its
-    bootstrap interval; "holds" when the interval excludes 0."""
+    bootstrap interval, marked ``mark`` when the interval excludes 0. Cell b's runs come from
+    ``results_b`` when given (e.g. the same cell on another backend), else from ``results``;
+    ``head`` names the first two columns."""
     from pathrl.analysis.path_metrics import difference_interval, format_interval, holds
 
-    head = ["change", "runs"] + [m[1] for m in metrics]
+    head = [*head] + [m[1] for m in metrics]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for title, a, b in pairs:
-        ra, rb = _runs(a, results), _runs(b, results)
+        ra, rb = _runs(a, results), _runs(b, results if results_b is None else results_b)
         if not ra or not rb:
             continue
         txt = []
         for _, _, fn, fmt in metrics:
             iv = difference_interval([fn(r) for r in ra], [fn(r) for r in rb])
-            txt.append(format_interval(iv, fmt) + (" **holds**" if holds(iv) else ""))
+            txt.append(format_interval(iv, fmt) + (f" **{mark}**" if holds(iv) else ""))
         lines.append(f"| {title} | {len(ra)} vs {len(rb)} | " + " | ".join(txt) + " |")
     return "\n".join(lines)
 
@@ -516,41 +520,23 @@ def figure3_numbers(results: dict, cells=None) -> list[str]:
 def _fused_runs(out: Path) -> dict:
     """The finished exit-trap runs beside ``out`` (``out/../exit_trap``), which the backend
     check compares against."""
-    from pathrl.experiments.runner import load_result
-
-    folder = Path(out).parent / "exit_trap"
-    jobs = make_jobs("exit_trap", settings("exit_trap"))
-    return {j.name: r for j in jobs if (r := load_result(folder, j.name)) is not None}
+    results = run("exit_trap", out=Path(out).parent / "exit_trap", progress=False, report_only=True)
+    return {k: r for k, r in results.items() if r is not None}
 
 
 def backend_check_section(cells, sb3: dict, fused: dict) -> list[str]:
     """The backend check: for each :data:`CHECKED` cell, the fused runs of ``exit_trap`` against
     the SB3 runs of the same seeds, per warm-up and evaluation metric (difference of the means and
-    its bootstrap interval; "holds" marks a difference whose interval excludes 0, i.e. the
+    its bootstrap interval; "differs" marks a difference whose interval excludes 0, i.e. the
     backends disagree); then the SB3 grid's first pass (seed 0 of every cell)."""
-    from pathrl.analysis.path_metrics import difference_interval, format_interval, holds
-
     metrics = [WARMUP_METRICS[i] for i in (1, 3, 5, 6)] + EVAL_METRICS[:1]
-    head = ["cell", "runs (fused vs SB3)"] + [m[1] for m in metrics]
-    out = ["## The fused backend against SB3, cell by cell", "",
-           "Fused minus SB3, per metric: the difference of the means over seeds and its 95% bootstrap interval. "
-           "The backends agree on a metric when the interval includes 0; a difference that holds is marked.", "",
-           "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
-    for c in cells:
-        if _key(c) not in CHECKED:
-            continue
-        rs = _runs(c, sb3)
-        rf = _runs(Cell(**{**c.__dict__, "backend": None, "extra": {}}), fused)
-        if not rs or not rf:
-            continue
-        txt = []
-        for _, _, fn, fmt in metrics:
-            iv = difference_interval([fn(r) for r in rf], [fn(r) for r in rs])
-            txt.append(format_interval(iv, fmt) + (" **differs**" if holds(iv) else ""))
-        out.append(f"| {c.label} | {len(rf)} vs {len(rs)} | " + " | ".join(txt) + " |")
-    out += ["", "## SB3 runs (the checked cells at every seed, the others at seed 0)", "",
+    pairs = [(c.label, c, c) for c in cells if _key(c) in CHECKED]  # a cell's name is the same on both backends
+    return ["## The fused backend against SB3, cell by cell", "",
+            "Fused minus SB3, per metric: the difference of the means over seeds and its 95% bootstrap interval. "
+            "The backends agree on a metric when the interval includes 0; a difference that holds is marked.", "",
+            contrast_table(pairs, fused, metrics, results_b=sb3, mark="differs", head=("cell", "runs (fused vs SB3)")),
+            "", "## SB3 runs (the checked cells at every seed, the others at seed 0)", "",
             cell_table(cells, sb3, WARMUP_METRICS)[0], ""]
-    return out
 
 
 def report(name: str, results: dict, out: Path, command: str, wall: float) -> str:
