@@ -646,6 +646,25 @@ def test_ablation_command_quick(tmp_path):
     assert r.returncode == 2 and "seeds" in r.stderr and "Traceback" not in r.stderr
 
 
+def test_fine_tuned_pps_ablations_budgets_and_their_committed_jobs():
+    """``pps_ft_long`` triples ``pps_ft_bootstrap``'s fine-tuning and its SAC control takes the same
+    env interaction (tree plus online steps); ``pps_ft_bootstrap``'s committed runs keep their job
+    arguments, so a rerun resumes them instead of training them again."""
+    from pathrl.experiments.exploration_ablations import ABLATIONS, ablation_jobs
+
+    jobs = {j.name: j.kwargs for _, j, _ in ablation_jobs("pps_ft_long", [11], 1000)}
+    assert jobs["pps_ft_long-s11"]["finetune_steps"] == 3000 and jobs["pps_ft_long-s11"]["gradient_steps"] == 3000
+    assert jobs["pps_ft_long-s11"]["timeout_as_terminal"] is False and jobs["pps_ft_long-s11"]["method"] == "pps_ft"
+    assert jobs["sac_4x_boot-s11"]["steps"] == 1000 + 3000 and jobs["sac_4x_boot-s11"]["timeout_as_terminal"] is False
+    assert ABLATIONS["pps_ft_long"].extra["leads"][0] == ("pps_ft_long", "sac_4x_boot")
+    committed = ROOT / "results/exploration-fused"
+    folder = committed / "ablations/pps_ft_bootstrap"
+    triples = ablation_jobs("pps_ft_bootstrap", range(11, 22), 100_000, [folder, committed])
+    assert len(triples) == 22
+    for _, job, _ in triples:
+        assert load_result(folder, job.name)["job"]["kwargs"] == job.kwargs, job.name
+
+
 def test_pps_budget_run_scores_each_budget_and_the_rule():
     from pathrl.experiments.exploration_ablations import run_pps_budget
 

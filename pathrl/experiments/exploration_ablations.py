@@ -85,6 +85,25 @@ class Ablation:
 
 
 _SB2 = "https://github.com/hill-a/stable-baselines, commit 259f278"
+
+
+def _pps_ft_bootstrapped(key: str, label: str, finetune: int, control_key: str) -> tuple:
+    """PPS + fine-tuning at the settings the ablations of seeds 0-10 support (3e5 offline gradient
+    steps, ``pps_budget``; time-limit ends bootstrapped, ``timeout_terminal``) with ``finetune`` x 1e5
+    online steps, and online SAC bootstrapped for the same env interaction (1 + ``finetune``) x 1e5."""
+    return (
+        Variant(key, label, ("pps", False),
+                {"gradient_steps": PerStep(3), "finetune_steps": PerStep(finetune), "timeout_as_terminal": False,
+                 "method": "pps_ft"}, "pathrl.experiments.exploration:run_pps"),
+        Variant(control_key, f"SAC, {1 + finetune}e5 steps, bootstrapped", ("sac", False),
+                {"steps": PerStep(1 + finetune), "timeout_as_terminal": False}),
+    )
+
+
+def _pps_ft_leads(key: str, control_key: str) -> tuple:
+    """A fine-tuned PPS's leads: over SAC with the same env interaction, over SAC + ES and over SAC."""
+    return (key, control_key), (key, ("sac", True)), (key, ("sac", False))
+
 ABLATIONS: dict[str, Ablation] = {
     a.name: a
     for a in (
@@ -167,15 +186,20 @@ ABLATIONS: dict[str, Ablation] = {
             "bootstrapped as well. Made for seeds 11 on (`--first-seed 11`), which chose none of its settings.",
             "Issue 16, item 4: a PPS variant at a median of at least 105, with its lead over SAC + ES, SAC and "
             "the control with the same env interaction.",
-            (
-                Variant("pps_ft_boot", "PPS (3e5) + fine-tuning, bootstrapped", ("pps", False),
-                        {"gradient_steps": PerStep(3), "finetune_steps": PerStep(1), "timeout_as_terminal": False,
-                         "method": "pps_ft"}, "pathrl.experiments.exploration:run_pps"),
-                Variant("sac_2x_boot", "SAC, 2e5 steps, bootstrapped", ("sac", False),
-                        {"steps": PerStep(2), "timeout_as_terminal": False}),
-            ),
-            extra={"leads": (("pps_ft_boot", "sac_2x_boot"), ("pps_ft_boot", ("sac", True)),
-                             ("pps_ft_boot", ("sac", False)))},
+            _pps_ft_bootstrapped("pps_ft_boot", "PPS (3e5) + fine-tuning, bootstrapped", 1, "sac_2x_boot"),
+            extra={"leads": _pps_ft_leads("pps_ft_boot", "sac_2x_boot")},
+        ),
+        Ablation(
+            "pps_ft_long",
+            "`pps_ft_bootstrap` with three times the fine-tuning: 3e5 offline gradient steps, then 3e5 online steps "
+            "of fine-tuning that bootstrap through a time-limit end. The length was fixed before the run, from "
+            "`pps_ft_bootstrap`'s training returns, still rising at its end (1e5 steps): the mean over the last 100 "
+            "episodes is above the 100 before's in 9 of 11 runs. It is the one length tried. Its control with the same env interaction (4e5 steps: the tree's 1e5 and 3e5 online) "
+            "is online SAC for 4e5 steps, bootstrapped as well. Seeds 11 on, as `pps_ft_bootstrap`.",
+            "Issue 16, item 4: a PPS variant at a median of at least 105 (`pps_ft_bootstrap`: 98.7), with its lead "
+            "over SAC + ES, SAC and the control with the same env interaction.",
+            _pps_ft_bootstrapped("pps_ft_long", "PPS (3e5) + 3e5 fine-tuning, bootstrapped", 3, "sac_4x_boot"),
+            extra={"leads": _pps_ft_leads("pps_ft_long", "sac_4x_boot")},
         ),
         Ablation(
             "sac_init",
