@@ -199,6 +199,34 @@ def test_the_committed_figure3_runs_load_at_their_full_budget_in_quick_mode(tmp_
     assert ab.committed_figure3(folder=tmp_path) == (None, [])  # nothing committed there: nothing drawn
 
 
+def test_the_curriculum_reads_the_runs_it_shares_and_only_those(tmp_path):
+    """At its full budget the curriculum's runs with it (seeds 0-4) are figure3's and PPO's without it
+    rotation's Eq. 9 cell: the same jobs, read from the committed folders. A run there with other
+    arguments is not taken, and one finished in the curriculum's own folder stays its own."""
+    import json
+    import pathlib
+
+    from pathrl.resources import results_dir
+
+    a = ab.ABLATIONS["curriculum"]
+    full = dict(steps_per_epoch=ab.EPOCH, seeds=a["seeds"], n_eval_random=a["n_eval_random"], n_eval_star=a["n_eval_star"])
+    committed = pathlib.Path(results_dir("path-following/ablations"))
+    jobs = ab.with_backends(ab.make_jobs("curriculum", full, a["cells"]()), committed / "curriculum", fused=True)
+    shared = ab.shared_runs("curriculum", jobs, committed / "curriculum")
+    by = {other: sorted(k for k, r in shared.items() if r["shared_from"] == other) for other in a["shares"]}
+    assert len(by["figure3"]) == 10 and all("-line-" in k and int(k[-1]) < 5 for k in by["figure3"])
+    assert by["rotation"] == [f"ppo-su-clamp-g99-random-50x4000-s{i}" for i in range(5)]
+    job = jobs[0]
+    (tmp_path / "figure3").mkdir()
+    (tmp_path / "figure3" / f"{job.name}.json").write_text(json.dumps({"job": {"kwargs": {**job.kwargs, "seed": 99}}}))
+    assert ab.shared_runs("curriculum", [job], tmp_path / "curriculum") == {}  # other arguments: not the same run
+    (tmp_path / "figure3" / f"{job.name}.json").write_text(json.dumps({"job": {"kwargs": job.kwargs}}))
+    assert list(ab.shared_runs("curriculum", [job], tmp_path / "curriculum")) == [job.name]
+    (tmp_path / "curriculum").mkdir()
+    (tmp_path / "curriculum" / f"{job.name}.json").write_text(json.dumps({"job": {"kwargs": job.kwargs}}))
+    assert ab.shared_runs("curriculum", [job], tmp_path / "curriculum") == {}  # its own run stays its own
+
+
 def test_the_rotation_report_counts_pure_pursuit_without_training_episodes(tmp_path):
     eq9, norot, progress = ab.ablation_cells("rotation")
     results = {f"{c.name}4000-s{i}": _fake_run(c, i, 5.0, 0.0) for c in (eq9, norot, progress) for i in range(2)}

@@ -26,6 +26,7 @@ undefined (e.g. no cross-track error: it never reached the path) is counted as s
 
 from __future__ import annotations
 
+import collections
 import dataclasses
 import itertools
 from dataclasses import dataclass, field
@@ -160,8 +161,11 @@ def rotation_cells() -> list[Cell]:
 
 
 def curriculum_cells() -> list[Cell]:
-    return [Cell(a, "spinning_up", FIGURE3_EXIT_RULE, 0.99, "line", curriculum=c, epochs=FIGURE3_EPOCHS)
-            for a in ("ddpg", "ppo") for c in (True, False)]
+    """Figure 3's cells with and without the warm-up on the line. Without it the warm-up path is
+    never drawn; it keeps the default placement, so that PPO's run is the rotation ablation's
+    Eq. 9 cell exactly (the same job: ``ABLATIONS["curriculum"]["shares"]``)."""
+    return [Cell(a, "spinning_up", FIGURE3_EXIT_RULE, 0.99, "line" if c else Cell.warmup_path, curriculum=c,
+                 epochs=FIGURE3_EPOCHS) for a in ("ddpg", "ppo") for c in (True, False)]
 
 
 #: The exit-trap cells whose 5 seeds run on SB3 as well (``backend_check``): the trap itself, the
@@ -193,7 +197,10 @@ ABLATIONS = {
     "backend_check": dict(cells=backend_check_cells, seeds=5, n_eval_random=5, n_eval_star=0),
     "figure3": dict(cells=figure3_cells, seeds=5, n_eval_random=20, n_eval_star=10),
     "rotation": dict(cells=rotation_cells, seeds=5, n_eval_random=20, n_eval_star=10),
-    "curriculum": dict(cells=curriculum_cells, seeds=10, n_eval_random=20, n_eval_star=0),
+    # the curriculum's runs with it (DDPG, PPO) and PPO's without it are figure3's and rotation's
+    # Eq. 9 cell at seeds 0-4: the same jobs, read from there (``shares``) rather than run twice
+    "curriculum": dict(cells=curriculum_cells, seeds=10, n_eval_random=20, n_eval_star=10,
+                       shares=("figure3", "rotation")),
 }
 
 
@@ -248,9 +255,29 @@ def run(name: str, seeds=None, jobs: int = 1, out=None, cells=None, progress: bo
         s["seeds"] = check_int("seeds", seeds, low=1)
     out = Path(OUT / name if out is None else out)
     jobs_ = with_backends(make_jobs(name, s, cells), out, fused=True)  # fused where it runs the cell
+    shared = shared_runs(name, jobs_, out)
+    own = [j for j in jobs_ if j.name not in shared]
     if report_only:
-        return {j.name: load_result(out, j.name) for j in jobs_}
-    return run_jobs(jobs_, out, n_jobs=jobs, progress=progress, desc=f"ablation {name}")
+        return {**shared, **{j.name: load_result(out, j.name) for j in own}}
+    return {**shared, **run_jobs(own, out, n_jobs=jobs, progress=progress, desc=f"ablation {name}")}
+
+
+def shared_runs(name: str, jobs: list[Job], out) -> dict:
+    """``{job name: result}`` for the jobs of ablation ``name`` finished in the folder of an ablation
+    it shares runs with (``ABLATIONS[name]["shares"]``, beside ``out``) with exactly the same job
+    arguments: the same seeded run, so it is read from there, not trained again or copied. A job
+    finished in ``out`` itself stays ``out``'s."""
+    from pathrl.experiments.runner import load_result
+
+    out, found = Path(out), {}
+    for other in ABLATIONS[name].get("shares", ()):
+        for j in jobs:
+            if j.name in found or (out / f"{j.name}.json").exists():
+                continue
+            r = load_result(out.parent / other, j.name)
+            if r is not None and r.get("job", {}).get("kwargs") == j.kwargs:
+                found[j.name] = {**r, "shared_from": other}
+    return found
 
 
 # ---------------------------------------------------------------- per-run numbers
@@ -555,6 +582,10 @@ def report(name: str, results: dict, out: Path, command: str, wall: float) -> st
              "Each cell: mean over its seeds, [95% percentile bootstrap interval over seeds], (n = runs; "
              "'undefined' counts runs without a value, e.g. no cross-track error because the robot never "
              "reached the path). A difference holds when its interval excludes 0.", ""]
+    shared = collections.Counter(r["shared_from"] for r in done.values() if "shared_from" in r)
+    if shared:
+        lines += ["Read from the ablations that ran the same jobs (same arguments, same seeds), not trained again: "
+                  + ", ".join(f"{n} runs from `../{other}/`" for other, n in sorted(shared.items())) + ".", ""]
     prov = code_provenance(done)
     if prov:
         lines += ["Code: " + "; ".join(f"{p['jobs']} jobs at {str(p['commit'])[:10]}{' (dirty)' if p['dirty'] else ''}"
