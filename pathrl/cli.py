@@ -173,11 +173,11 @@ def build_parser() -> argparse.ArgumentParser:
                    help="exploration: also run our PPS extensions (PPS + fine-tuning, PPS with SB3 nets) and their "
                         "controls (online SAC for twice the steps; online SAC with SB3 nets)")
     r.add_argument("--ablation", default=None,
-                   choices=["exit_trap", "backend_check", "figure3", "rotation", "curriculum",
+                   choices=["exit_trap", "backend_check", "figure3", "rotation", "curriculum", "ppo_update",
                             "pps_budget", "ddpg_obs_clip", "timeout_terminal", "net_size", "batch_size", "pps_horizon30",
                             "sac_init", "pps_ft_bootstrap", "pps_ft_long"],
                    help="run one named ablation into <results>/<experiment>/ablations/NAME (path-following: exit_trap, "
-                        "backend_check, figure3, rotation, curriculum; exploration: pps_budget, ddpg_obs_clip, timeout_terminal, "
+                        "backend_check, figure3, rotation, curriculum, ppo_update; exploration: pps_budget, ddpg_obs_clip, timeout_terminal, "
                         "net_size, batch_size, pps_horizon30, sac_init, pps_ft_bootstrap, pps_ft_long, 5 seeds by default)")
     r.add_argument("--first-seed", type=_index, default=0, metavar="K",
                    help="exploration --ablation: seeds K, K+1, ... (default 0); a test on seeds that chose none of "

@@ -227,6 +227,42 @@ def test_the_curriculum_reads_the_runs_it_shares_and_only_those(tmp_path):
     assert ab.shared_runs("curriculum", [job], tmp_path / "curriculum") == {}  # its own run stays its own
 
 
+def test_the_ppo_update_cells_change_one_setting_each_and_reach_the_fused_ppo():
+    """Each ``ppo_update`` cell changes the settings it names and nothing else: its job is the
+    exit-trap clamp cell's but for them, the preset's own cells are the exit-trap grid's (shared),
+    and the overrides reach the fused algorithm (policy settings through ``policy_kwargs``)."""
+    from pathrl.experiments.path_following import paper_net
+    from pathrl.rl import fused
+
+    s = ab.settings("ppo_update")
+    cells = ab.ablation_cells("ppo_update")
+    assert len({c.name for c in cells}) == len(cells) == 9
+    su, sb3 = cells[:2]
+    assert su in ab.exit_trap_cells() and sb3 in ab.exit_trap_cells()
+    base = su.job(0, s["steps_per_epoch"], s["n_eval_random"], s["n_eval_star"]).kwargs
+    for c in cells[2:]:
+        kw = c.job(0, s["steps_per_epoch"], s["n_eval_random"], s["n_eval_star"]).kwargs
+        start = base if c.preset == "spinning_up" else sb3.job(0, s["steps_per_epoch"], s["n_eval_random"],
+                                                               s["n_eval_star"]).kwargs
+        assert {k: v for k, v in kw.items() if k != "agent_kwargs"} == {k: v for k, v in start.items() if k != "agent_kwargs"}
+        agent = dict(kw["agent_kwargs"])
+        policy = agent.pop("policy_kwargs", {})
+        assert {**agent, **policy} == {**start["agent_kwargs"], **dict(c.agent)}
+        model = fused.make("ppo", c.preset, env=_unicycle_task(),
+                           **{**agent, "policy_kwargs": {**paper_net("ppo"), **policy}})
+        for k, v in c.agent:
+            assert getattr(model, k) == v, (c.name, k)
+    assert not any(c.agent for c in ab.exit_trap_cells())  # the grid's jobs keep their arguments
+    pairs = ab.ppo_update_contrasts(cells)
+    assert pairs[-1][1:] == (su, sb3) and all(b in (su, sb3) for _, _, b in pairs)
+
+
+def _unicycle_task():
+    from pathrl.rl.fused.path_following import make_task
+
+    return make_task({"on_leave": "clamp"}, n_paths=2)
+
+
 def test_the_rotation_report_counts_pure_pursuit_without_training_episodes(tmp_path):
     eq9, norot, progress = ab.ablation_cells("rotation")
     results = {f"{c.name}4000-s{i}": _fake_run(c, i, 5.0, 0.0) for c in (eq9, norot, progress) for i in range(2)}
@@ -235,3 +271,13 @@ def test_the_rotation_report_counts_pure_pursuit_without_training_episodes(tmp_p
     row = next(line for line in text.splitlines() if line.startswith("| pure pursuit"))
     assert "undefined (n=1; 1 undefined)" in row and "| 1.00 (n=1) |" in row  # no training episodes, said so
     assert "progress term 3 vs Eq. 9" in text
+
+
+def test_the_ppo_update_report_contrasts_each_change_with_its_preset(tmp_path):
+    cells = ab.ablation_cells("ppo_update")
+    results = {f"{c.name}4000-s{i}": _fake_run(c, i, 1.0 + (c.preset == "path_following") + 3 * bool(c.agent), 0.0)
+               for c in cells for i in range(3)}
+    text = ab.report("ppo_update", results, tmp_path, "pathrl reproduce path-following --ablation ppo_update", 1.0)
+    row = next(line for line in text.splitlines() if line.startswith("| Spinning Up + lambda 0.95 vs Spinning Up"))
+    assert "3 vs 3" in row and "**holds**" in row  # each change against the preset it starts from
+    assert "Spinning Up's update alone" in text and (tmp_path / "cells.png").exists()

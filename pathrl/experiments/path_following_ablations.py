@@ -17,6 +17,9 @@ with a table (per cell: mean over seeds and a 95% bootstrap interval, with its n
   (:data:`PROGRESS_REWARD`, the creeping check), PPO (Spinning Up preset) for 2e5 steps on random
   polylines, 5 seeds each; the spinning metric of :func:`pathrl.analysis.path_metrics.spinning`,
   speed and the speed-curvature correlation.
+- ``ppo_update``: Spinning Up's PPO against SB3's defaults one setting at a time (lambda, log-std,
+  initialisation, and the update itself), in the exit-trap grid's clamp cell, 5 seeds; and SB3's
+  defaults at low exploration noise.
 - ``curriculum``: DDPG and PPO (Spinning Up preset) with and without the curriculum, 10 seeds,
   Figure 3's budget; the completion-rate difference with its bootstrap interval.
 
@@ -62,6 +65,26 @@ PROGRESS_REWARD = 3.0
 #: PPO default is ``epochs=50``, ``ppo.py`` line 89; the paper gives no total).
 FIGURE3_EPOCHS = 50
 
+#: The settings a cell may change one at a time (``Cell.agent``): ``argument: (name tag, label)``.
+#: Spinning Up's PPO against SB3's defaults (:data:`pathrl.rl.agents.PRESETS`): lam 0.97 (ppo.py
+#: l.90) against 0.95, log-std -0.5 (core.py l.84) against 0, PyTorch's default init against SB3's
+#: orthogonal one; the rest is the update itself (80 full-batch steps with a KL stop and two
+#: optimisers against 10 epochs of minibatches of 64, on 4000-step rollouts against 2048).
+AGENT_OVERRIDES = {"gae_lambda": ("lam", "lambda"), "log_std_init": ("logstd", "log-std"),
+                   "ortho_init": ("ortho", "orthogonal init")}
+POLICY_KWARGS = ("log_std_init", "ortho_init")  # SB3 takes these in policy_kwargs
+#: The log-std of the low-noise cell of ``ppo_update`` (std 0.2 of the action range): not the
+#: paper's, it asks whether the Gaussian policy's exploration noise keeps PPO's training curve
+#: (what Fig. 3 plots) below its deterministic policy's reward.
+LOW_NOISE_LOG_STD = -1.6
+
+
+
+def _setting(key: str, value) -> str:
+    """``Cell.agent``'s pair as a label reads it: "lambda 0.95", "orthogonal init on"."""
+    return f"{AGENT_OVERRIDES[key][1]} {('on' if value else 'off') if isinstance(value, bool) else f'{value:g}'}"
+
+
 EXIT_RULES = ("terminate", "penalty", "clamp")
 GAMMAS = (0.99, 0.95)
 #: The exit rule x discount cells in the order they run: the earlier setting first, then the
@@ -84,6 +107,8 @@ class Cell:
     rotation_penalty: bool = True
     progress_reward: float = 0.0
     epochs: int = WARMUP_EPOCHS
+    #: ``(argument, value)`` pairs replacing single settings of the preset (:data:`AGENT_OVERRIDES`).
+    agent: tuple = ()
     #: None: the fused backend where it runs the cell (:func:`~pathrl.experiments.path_following.job_backend`).
     backend: str | None = None
     extra: dict = field(default_factory=dict, compare=False, hash=False)
@@ -97,6 +122,7 @@ class Cell:
             parts.append("norot")
         if self.progress_reward:
             parts.append(f"prog{self.progress_reward:g}")
+        parts += [f"{AGENT_OVERRIDES[k][0]}{v:g}" for k, v in self.agent]
         return "-".join(parts) + f"-{self.epochs}x"
 
     @property
@@ -110,6 +136,7 @@ class Cell:
             bits.append("no rotation term")
         if self.progress_reward:
             bits.append(f"progress term {self.progress_reward:g}")
+        bits += [_setting(k, v) for k, v in self.agent]
         return ", ".join(bits)
 
     def agent_kwargs(self, steps_per_epoch: int) -> dict:
@@ -118,6 +145,11 @@ class Cell:
         kw = dict(gamma=self.gamma)
         if self.algo == "ppo" and self.preset == "spinning_up" and steps_per_epoch != EPOCH:
             kw.update(n_steps=steps_per_epoch, batch_size=steps_per_epoch)
+        for k, v in self.agent:
+            if k in POLICY_KWARGS:
+                kw.setdefault("policy_kwargs", {})[k] = v
+            else:
+                kw[k] = v
         return kw
 
     def job(self, seed: int, steps_per_epoch: int, n_eval_random: int, n_eval_star: int) -> Job:
@@ -158,6 +190,28 @@ def rotation_cells() -> list[Cell]:
     base = Cell("ppo", "spinning_up", FIGURE3_EXIT_RULE, 0.99, curriculum=False, epochs=50)
     return [base, dataclasses.replace(base, rotation_penalty=False),
             dataclasses.replace(base, progress_reward=PROGRESS_REWARD)]
+
+
+def ppo_update_cells() -> list[Cell]:
+    """Spinning Up's PPO against SB3's defaults, one difference at a time (:data:`AGENT_OVERRIDES`),
+    in the exit-trap grid's cell where both learn (the clamp, gamma 0.99, 15 warm-up epochs): each of
+    Spinning Up's three settings moved to SB3's value, all three at once (what is left is the update
+    itself), two of SB3's moved to Spinning Up's, and SB3's defaults at low noise
+    (:data:`LOW_NOISE_LOG_STD`). The two presets' own cells are the exit-trap grid's runs (``shares``)."""
+    su, sb3 = Cell("ppo", "spinning_up", "clamp", 0.99), Cell("ppo", "path_following", "clamp", 0.99)
+    to_sb3 = (("gae_lambda", 0.95), ("log_std_init", 0.0), ("ortho_init", True))
+    return [su, sb3, *(dataclasses.replace(su, agent=(kv,)) for kv in to_sb3), dataclasses.replace(su, agent=to_sb3),
+            dataclasses.replace(sb3, agent=(("gae_lambda", 0.97),)), dataclasses.replace(sb3, agent=(("log_std_init", -0.5),)),
+            dataclasses.replace(sb3, agent=(("log_std_init", LOW_NOISE_LOG_STD),))]
+
+
+def ppo_update_contrasts(cells) -> list[tuple[str, Cell, Cell]]:
+    """Each changed cell against the preset it starts from, and the two presets against each other."""
+    su, sb3 = cells[0], cells[1]
+    pairs = [(f"{PRESET_NAMES[c.preset]} + {', '.join(_setting(k, v) for k, v in c.agent)} "
+              f"vs {PRESET_NAMES[c.preset]}", c, su if c.preset == su.preset else sb3) for c in cells[2:]]
+    return pairs + [("Spinning Up's update alone (its three settings at SB3's) vs SB3 defaults", cells[5], sb3),
+                    ("Spinning Up vs SB3 defaults", su, sb3)]
 
 
 def curriculum_cells() -> list[Cell]:
@@ -201,6 +255,7 @@ ABLATIONS = {
     # Eq. 9 cell at seeds 0-4: the same jobs, read from there (``shares``) rather than run twice
     "curriculum": dict(cells=curriculum_cells, seeds=10, n_eval_random=20, n_eval_star=10,
                        shares=("figure3", "rotation")),
+    "ppo_update": dict(cells=ppo_update_cells, seeds=5, n_eval_random=5, n_eval_star=0, shares=("exit_trap",)),
 }
 
 
@@ -208,7 +263,7 @@ def ablation_cells(name: str) -> list[Cell]:
     """The cells of ablation ``name``; in quick mode the long runs keep the warm-up and 5 epochs
     after it."""
     cells = ABLATIONS[name]["cells"]()
-    if name not in ("exit_trap", "backend_check"):
+    if name not in ("exit_trap", "backend_check", "ppo_update"):
         cells = [Cell(**{**c.__dict__, "epochs": budget(c.epochs, WARMUP_EPOCHS + 5)}) for c in cells]
     return cells
 
@@ -626,6 +681,16 @@ def report(name: str, results: dict, out: Path, command: str, wall: float) -> st
                                   (f"progress term {PROGRESS_REWARD:g} vs Eq. 9", progress, eq9)], done, metrics), ""]
         plot_curves([("Rotation term", cells)], done, out / "curves.png")
         figs = ["curves.png"]
+    elif name == "ppo_update":
+        metrics = [WARMUP_METRICS[i] for i in (1, 3, 4, 5)] + EVAL_METRICS[:1]
+        table, rows = cell_table(cells, done, metrics)
+        lines += ["## Spinning Up's PPO against SB3's defaults, one setting at a time (clamp, gamma 0.99)", "", table,
+                  "", "## Each change against the preset it starts from", "",
+                  contrast_table(ppo_update_contrasts(cells), done, metrics), ""]
+        plot_cells(rows, [("eq9_rps", "Eq. 9 reward per step, warm-up (train)"),
+                          ("det_last5", "reward per step, last 5 warm-up epochs (deterministic)")],
+                   out / "cells.png", "Spinning Up's PPO against SB3's defaults")
+        figs = ["cells.png"]
     elif name == "backend_check":
         lines += backend_check_section(cells, done, _fused_runs(out))
         figs = []
