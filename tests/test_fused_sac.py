@@ -184,3 +184,63 @@ def test_from_preset_round_trips_and_refuses_what_it_cannot_express():
         SAC.from_preset({**preset, "train_freq": 4})
     with pytest.raises(ValueError, match="net_arch"):
         SAC.from_preset({"policy_kwargs": {"net_arch": {"pi": [64], "qf": [64]}}})
+
+
+def _layers(c):
+    """Every (W, b) of the actor (latent, mu, log-std) and of each critic, with a name."""
+    out = [(f"latent{i}", w, b) for i, (w, b) in enumerate(c.actor.latent)]
+    out += [("mu", *c.actor.mu), ("log_std", *c.actor.log_std)]
+    for j in range(2):
+        out += [(f"q{j + 1}_{i}", w[j], b[j]) for i, (w, b) in enumerate(c.critics)]
+    return out
+
+
+def test_sb2_init_gives_glorot_kernels_and_zero_biases_on_every_layer():
+    from pathrl.rl.fused.nets import glorot_uniform_init
+
+    c = SAC(net_init="sb2").init(jax.random.PRNGKey(0))
+    layers = _layers(c)
+    assert len(layers) == 2 + 2 + 2 * 3  # two latent layers, two heads; three layers per critic
+    for name, w, b in layers:
+        w, b = np.asarray(w, np.float64), np.asarray(b)
+        fan_in, fan_out = w.shape
+        limit = np.sqrt(6.0 / (fan_in + fan_out))  # tf's glorot_uniform_initializer
+        assert np.all(b == 0), name
+        assert np.abs(w).max() <= limit and np.abs(w).max() > 0.8 * limit, name
+        assert w.var() == pytest.approx(limit**2 / 3, rel=0.4), name  # >= 64 draws a layer: within 3.6 sd
+    for a, b in zip(jax.tree.leaves(c.critics), jax.tree.leaves(c.targets)):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))  # targets start as copies
+    w, b = glorot_uniform_init(jax.random.PRNGKey(1), 300, 200)  # many draws: the variance closely
+    assert float(jnp.var(w)) == pytest.approx(6.0 / 500 / 3, rel=0.02) and not np.any(np.asarray(b))
+    with pytest.raises(ValueError, match=r"net_init must be one of \[None, 'sb2'\], got 'glorot'"):
+        SAC(net_init="glorot")
+
+
+def test_default_init_is_unchanged():
+    """net_init=None draws what the code drew before the option existed: torch_linear_init on the
+    same split keys (values recorded from that code at PRNGKey(0))."""
+    from pathrl.rl.fused.nets import mlp_init, torch_linear_init
+
+    c = SAC().init(jax.random.PRNGKey(0))
+    np.testing.assert_allclose(np.asarray(c.actor.latent[0][0]).ravel()[:3],
+                               [-0.6056429743766785, -0.19442476332187653, -0.09066376835107803], rtol=1e-6)
+    np.testing.assert_allclose(np.asarray(c.critics[-1][1]).ravel(), [0.07635325193405151, 0.08576473593711853],
+                               rtol=1e-6)
+    k_lat, k_mu, k_std, k_q1, k_q2, _, _ = jax.random.split(jax.random.PRNGKey(0), 7)
+    old = (mlp_init(k_lat, (2, 64, 64)), torch_linear_init(k_mu, 64, 1), torch_linear_init(k_std, 64, 1),
+           jax.vmap(lambda k: mlp_init(k, (3, 64, 64, 1)))(jnp.stack([k_q1, k_q2])))
+    new = (c.actor.latent, c.actor.mu, c.actor.log_std, c.critics)
+    for a, b in zip(jax.tree.leaves(old), jax.tree.leaves(new), strict=True):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+    assert SAC() == SAC(net_init=None) and SAC().net_init is None
+
+
+def test_sb2_init_run_is_deterministic_and_differs_from_the_default(seed0):
+    sb2 = SAC(net_init="sb2")
+    a, b = run(sb2), run(sb2)
+    np.testing.assert_array_equal(a["states"], b["states"])
+    assert a["evaluations"] == b["evaluations"]
+    for x, y in zip(jax.tree.leaves(a["carry"]), jax.tree.leaves(b["carry"])):
+        np.testing.assert_array_equal(np.asarray(x), np.asarray(y))
+    np.testing.assert_array_equal(a["states"][:100], seed0["states"][:100])  # warm-up: the same uniform actions
+    assert not np.array_equal(a["states"], seed0["states"])  # then the policy's, from other networks

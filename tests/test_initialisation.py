@@ -1,7 +1,10 @@
-"""pathrl.rl.initialisation: SB2's ``tf.layers.dense`` initialisation on SB3 models, and the
-``sac_init`` ablation's jobs that use it."""
+"""pathrl.rl.initialisation: SB2's ``tf.layers.dense`` initialisation on SB3 models (and where the
+fused backend takes it: SAC only; its layers in tests/test_fused_sac.py), and the ``sac_init``
+ablation's jobs that use it."""
 
+import json
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -11,6 +14,8 @@ from torch import nn
 from pathrl.envs.double_integrator import DoubleIntegratorEnv
 from pathrl.rl.agents import make_agent
 from pathrl.rl.initialisation import check_init
+
+ROOT = Path(__file__).resolve().parents[1]
 
 
 def _linears(module):
@@ -44,21 +49,44 @@ def test_sb2_init_zero_biases_glorot_weights_and_targets_copied(algo):
 def test_bad_init_is_a_clear_error():
     with pytest.raises(ValueError, match=r"init must be one of \[None, 'sb2'\], got 'glorot'"):
         make_agent("sac", DoubleIntegratorEnv(), init="glorot")
-    with pytest.raises(ValueError, match="needs backend='sb3', got 'sbx'"):
+    with pytest.raises(ValueError, match=r"needs backend='sb3' \(torch layers\) or 'fused' \(SAC\), got 'sbx'"):
         check_init("sb2", "sbx")
     assert check_init(None, "sbx") is None
+    assert check_init("sb2", "fused", "sac") == "sb2" and check_init("sb2", "sb3", "ddpg") == "sb2"
+    for algo in ("ddpg", "ppo"):
+        with pytest.raises(ValueError, match=f"implemented for \\['sac'\\] only, got algo='{algo}'"):
+            check_init("sb2", "fused", algo)
 
 
 def test_sac_init_ablation_jobs_change_only_backend_and_init():
     from pathrl.experiments.exploration_ablations import ablation_jobs
 
     triples = ablation_jobs("sac_init", [0], 100_000)
-    assert [v.key for v, _, _ in triples] == ["sac_sb3", "sac_sb3_sb2init"]
+    assert [v.key for v, _, _ in triples] == ["sac_sb3", "sac_sb3_sb2init", "sac_sb2init"]
     for v, job, control in triples:
         changed = {k for k in set(job.kwargs) | set(control.kwargs) if job.kwargs.get(k) != control.kwargs.get(k)}
-        assert changed <= {"backend", "init"} and job.kwargs["backend"] == "sb3", v.key
+        assert changed <= {"backend", "init"} and job.kwargs["backend"] == ("fused" if v.key == "sac_sb2init" else "sb3")
         assert control.kwargs["algo"] == "sac" and control.kwargs["timeout_as_terminal"] is True
     assert triples[1][1].kwargs["init"] == "sb2" and "init" not in triples[0][1].kwargs
+
+
+def test_sac_init_fused_variant_is_the_fused_control_with_sb2_init():
+    from pathrl.experiments.exploration_ablations import ablation_jobs
+
+    (_, _, (v, job, control)) = ablation_jobs("sac_init", [0], 1000)  # quick mode's budget
+    assert (v.key, v.label, v.control, job.name) == ("sac_sb2init", "SAC, SB2's init (fused)", ("sac", False),
+                                                     "sac_sb2init-s00")
+    assert job.kwargs == {**control.kwargs, "backend": "fused", "init": "sb2"} and job.kwargs["steps"] == 1000
+    # against the committed fused reproduction: its SAC run is the control, the variant adds init only
+    controls = ROOT / "results" / "exploration-fused"
+    committed = json.loads((controls / "sac-s00.json").read_text())["job"]["kwargs"]
+    assert committed["backend"] == "fused"
+    by_key = {v.key: (job, control) for v, job, control in ablation_jobs("sac_init", [0], 100_000, [controls])}
+    job, control = by_key["sac_sb2init"]
+    assert control.name == "sac-s00" and control.kwargs == committed
+    assert job.kwargs == {**committed, "init": "sb2"}
+    assert by_key["sac_sb3"][0].kwargs == {**committed, "backend": "sb3"}  # the SB3 variants as they were
+    assert by_key["sac_sb3_sb2init"][0].kwargs == {**committed, "backend": "sb3", "init": "sb2"}
 
 
 def test_run_online_records_the_init():
@@ -67,3 +95,10 @@ def test_run_online_records_the_init():
     r = run_online("sac", False, 0, 200, backend="sb3", init="sb2")
     assert r["init"] == "sb2" and r["backend"] == "sb3"
     assert "init" not in run_online("sac", False, 0, 200, backend="sb3")
+
+
+def test_run_online_passes_the_init_to_fused_sac():
+    from pathrl.experiments.exploration import run_online
+
+    r = run_online("sac", False, 0, 200, backend="fused", init="sb2")  # fused SAC's net_init
+    assert r["init"] == "sb2" and r["backend"] == "fused"

@@ -31,6 +31,7 @@ README), which :func:`reproduce` calls when its jobs are done.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import shlex
 import time
@@ -217,10 +218,12 @@ def run_online(
     caller gives ``steps`` already multiplied, as :func:`make_jobs` does). ``backend`` is
     ``"sb3"``, ``"sbx"``, ``"fused"`` (:mod:`pathrl.rl.fused`: env, buffer and update in one
     compiled loop; the "sb2" preset only) or None, the faster one installed
-    (:func:`pathrl.rl.backends.default_backend`); the result records the one used. ``init="sb2"`` initialises the networks as SB2 did (SB3 only,
+    (:func:`pathrl.rl.backends.default_backend`); the result records the one used. ``init="sb2"``
+    initialises the networks as SB2 did (on SB3, or SAC on the fused backend:
     :mod:`pathrl.rl.initialisation`); the result records it when given.
     """
     from pathrl.analysis.evaluation import evaluation_schedule
+    from pathrl.rl.initialisation import check_init
 
     if algo not in ONLINE:
         raise ValueError(f"algo must be one of {ONLINE}, got {algo!r}")
@@ -238,15 +241,14 @@ def run_online(
 
         agent_kw["action_noise"] = gaussian_noise(noise_sigma, 1)
     backend = check_backend(backend, algo, steps, allowed=_online_backends(preset))
+    check_init(init, backend, algo)
     schedule = evaluation_schedule(steps // EPISODE_STEPS, n_eval, eval_spacing)
     settings = dict(algo=algo, exploring_starts=bool(exploring_starts), seed=seed, steps=steps, preset=preset,
                     timeout_as_terminal=bool(timeout_as_terminal), obs_clip=obs_clip, agent_kw=agent_kw,
                     schedule=schedule, progress=progress)
     started_at = time.time()
     if backend == FUSED:
-        if init is not None:
-            raise ValueError(f"init={init!r} is for SB3's torch layers (backend 'sb3'), not the fused backend")
-        trained = _train_fused(**settings)
+        trained = _train_fused(**settings, init=init)
     else:
         trained = _train_sb(**settings, backend=backend, init=init)
     seconds = trained["seconds"]
@@ -303,14 +305,17 @@ def _train_sb(algo, exploring_starts, seed, steps, preset, timeout_as_terminal, 
 
 
 def _train_fused(algo, exploring_starts, seed, steps, preset, timeout_as_terminal, obs_clip, agent_kw, schedule,
-                 progress) -> dict:
+                 progress, init) -> dict:
     """:func:`run_online`'s training on the fused backend (:mod:`pathrl.rl.fused`): the same
-    states, evaluations and episode returns, from one compiled loop."""
+    states, evaluations and episode returns, from one compiled loop; ``init`` ("sb2", which
+    :func:`run_online` has checked, or None) becomes fused SAC's ``net_init``."""
     from pathrl.rl import fused
     from pathrl.rl.fused.loop import train
 
     agent = fused.make(algo, preset, exploring_starts=exploring_starts, timeout_as_terminal=timeout_as_terminal,
                        obs_clip=obs_clip, **agent_kw)
+    if init is not None:  # run_online checked it (check_init): fused SAC's net_init
+        agent = dataclasses.replace(agent, net_init=init)
     t0 = time.perf_counter()
     out = train(agent, seed, steps, eval_episodes=schedule, progress=progress)
     return {"seconds": time.perf_counter() - t0, "backend": "fused", "states": out["states"],

@@ -7,13 +7,17 @@ layers; ``stable_baselines/sac/policies.py`` lines 198 and 201, the mean and log
 ``nn.Linear`` default (Kaiming-uniform kernel with ``a = sqrt(5)`` and a uniform, non-zero bias),
 and sbx flax's ``Dense`` default (LeCun-normal kernel, zero bias). :func:`sb2_dense_init` gives an
 SB3 model SB2's, so that an ablation can tell the initialisation from the backend
-(``sac_init`` in :mod:`pathrl.experiments.exploration_ablations`).
+(``sac_init`` in :mod:`pathrl.experiments.exploration_ablations`). The fused backend's SAC draws
+the same initialisation in JAX (``SAC(net_init="sb2")``, :func:`pathrl.rl.fused.nets.glorot_uniform_init`);
+its DDPG and PPO do not implement it.
 """
 
 from __future__ import annotations
 
 #: The initialisations :func:`apply_init` knows: None keeps the backend's own.
 INITS = (None, "sb2")
+#: The fused backend's algorithms that implement ``init="sb2"`` (:mod:`pathrl.rl.fused.sac`).
+FUSED_INIT_ALGOS = ("sac",)
 
 
 def sb2_dense_init(model):
@@ -35,13 +39,19 @@ def sb2_dense_init(model):
     return model
 
 
-def check_init(init: str | None, backend: str) -> str | None:
-    """``init`` if it is one of :data:`INITS` and ``backend`` can apply it, else a ValueError."""
+def check_init(init: str | None, backend: str, algo: str | None = None) -> str | None:
+    """``init`` if it is one of :data:`INITS` and ``backend`` can apply it to ``algo`` (SB3: any;
+    fused: :data:`FUSED_INIT_ALGOS`; sbx: none), else a ValueError."""
     if init not in INITS:
         raise ValueError(f"init must be one of {list(INITS)}, got {init!r}")
-    if init is not None and backend != "sb3":
-        raise ValueError(f"init={init!r} re-initialises torch layers: it needs backend='sb3', got {backend!r}")
-    return init
+    if init is None or backend == "sb3":
+        return init
+    if backend == "fused":
+        if algo not in FUSED_INIT_ALGOS:
+            raise ValueError(f"init={init!r} on the fused backend is implemented for {list(FUSED_INIT_ALGOS)} "
+                             f"only, got algo={algo!r}: use backend='sb3'")
+        return init
+    raise ValueError(f"init={init!r} needs backend='sb3' (torch layers) or 'fused' (SAC), got {backend!r}")
 
 
 def apply_init(model, init: str | None, backend: str):

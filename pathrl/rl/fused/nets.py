@@ -5,7 +5,9 @@
   ``nn.Linear`` default (weights and biases uniform in ±1/sqrt(fan_in): ``kaiming_uniform_`` with
   a = sqrt(5), ``torch/nn/modules/linear.py`` ``reset_parameters``), used by SB3's SAC and DDPG;
   and :func:`orthogonal_init`, SB3's ``ortho_init`` for PPO (orthogonal weights of a given gain,
-  zero biases: ``stable_baselines3/common/policies.py`` ``init_weights``).
+  zero biases: ``stable_baselines3/common/policies.py`` ``init_weights``). A third, of the SB2
+  networks themselves: :func:`glorot_uniform_init`, ``tf.layers.dense``'s default (for fused SAC's
+  ``net_init="sb2"``, :mod:`pathrl.rl.initialisation`).
 - :func:`polyak`: target <- (1 - tau) target + tau online (SB3's ``polyak_update``).
 - :func:`torch_adam` and :func:`adam_step`: ``torch.optim.Adam`` as SB3 builds it (optax), and one
   optimiser step of gradients on parameters.
@@ -29,6 +31,16 @@ def torch_linear_init(key, fan_in: int, fan_out: int):
     w = jax.random.uniform(kw, (fan_in, fan_out), jnp.float32, -bound, bound)
     b = jax.random.uniform(kb, (fan_out,), jnp.float32, -bound, bound)
     return w, b
+
+
+def glorot_uniform_init(key, fan_in: int, fan_out: int):
+    """TensorFlow 1's ``tf.layers.dense`` default, which SB2 built SAC's layers with: W uniform in
+    ±sqrt(6 / (fan_in + fan_out)) (``glorot_uniform_initializer``, the default of
+    ``tf.get_variable``), b = 0 (``bias_initializer=zeros``); ``stable_baselines/common/tf_layers.py``
+    line 57 and ``sac/policies.py`` lines 198, 201, 252 and 256 at 259f278. One draw, the kernel's."""
+    limit = jnp.sqrt(6.0 / (fan_in + fan_out))
+    w = jax.random.uniform(key, (fan_in, fan_out), jnp.float32, -limit, limit)
+    return w, jnp.zeros((fan_out,), jnp.float32)
 
 
 def orthogonal_init(gain: float):

@@ -14,8 +14,8 @@ Applications" (arXiv:1812.05905, Section 5). The update is **SB3's** (``stable_b
 - ``sac/policies.py`` ``Actor``: a shared ReLU latent net (``create_mlp(obs, -1, net_arch)``, so an
   activation after its last layer) and separate linear ``mu`` and ``log_std`` heads, log-std
   clamped to [``LOG_STD_MIN``, ``LOG_STD_MAX``] = [-20, 2]; ``ContinuousCritic``: Q_j on
-  ``concat(obs, action)``. Every layer has torch's default ``nn.Linear`` init; the targets start
-  as copies (``load_state_dict``).
+  ``concat(obs, action)``. Every layer has torch's default ``nn.Linear`` init (``net_init=None``;
+  ``net_init="sb2"``: SB2's, below); the targets start as copies (``load_state_dict``).
 - ``common/distributions.py`` ``SquashedDiagGaussianDistribution``: ``a = tanh(mu + std * eps)``,
   ``log_prob = Normal(mu, std).log_prob(u) - sum log(1 - a**2 + 1e-6)``; the deterministic action
   is ``tanh(mu)``.
@@ -38,6 +38,12 @@ Differences from SB3:
   (:mod:`pathrl.rl.fused.env`), where the gymnasium env keeps float64 and returns float32.
   ``tests/test_fused_sac.py`` checks three gradient steps against SB3's ``SAC.train`` given the
   same weights, batches and noise (to 2e-6).
+- ``net_init="sb2"``: every layer of the actor (latent layers, mean and log-std heads) and of the
+  critics initialised as SB2's ``tf.layers.dense``, Glorot-uniform kernels and zero biases
+  (:func:`~pathrl.rl.fused.nets.glorot_uniform_init`; ``stable_baselines/sac/policies.py`` lines
+  198, 201, 252 and 256, ``common/tf_layers.py`` line 57, at 259f278), as
+  :func:`pathrl.rl.initialisation.sb2_dense_init` does for SB3. The keys are split as for the
+  default, so a seed draws the same key per layer under both; only what is drawn from it differs.
 - Fixed to one env, ``train_freq=1``, ``gradient_steps=1``, ``target_update_interval=1``, no gSDE,
   no action noise, no n-step returns (:meth:`SAC.from_preset` refuses other values).
 """
@@ -58,6 +64,7 @@ from pathrl.rl.fused.nets import (
     buffer_add,
     buffer_init,
     buffer_sample,
+    glorot_uniform_init,
     mlp,
     mlp_init,
     polyak,
@@ -69,6 +76,9 @@ from pathrl.rl.fused.nets import (
 LOG_STD_MIN, LOG_STD_MAX = -20.0, 2.0
 #: ``SquashedDiagGaussianDistribution(epsilon=1e-6)``: inside the log of the tanh correction.
 SQUASH_EPS = 1e-6
+#: The layer initialisation of each ``net_init`` (the keys of :data:`pathrl.rl.initialisation.INITS`):
+#: None, torch's ``nn.Linear`` default (SB3's); "sb2", ``tf.layers.dense``'s (SB2's).
+LAYER_INITS = {None: torch_linear_init, "sb2": glorot_uniform_init}
 
 
 class Actor(NamedTuple):
@@ -136,18 +146,23 @@ class SAC:
     learn_ent_coef: bool = True  # preset: ent_coef="auto" (learned); False keeps ent_coef fixed
     target_entropy: float = -float(fenv.ACT_DIM)  # preset: target_entropy="auto" = -dim(A) (SB2 sac.py)
     net_arch: tuple = (64, 64)  # preset: policy_kwargs net_arch=[64, 64], ReLU (SB2 sac/policies.py)
+    net_init: str | None = None  # None: torch's nn.Linear init (SB3's); "sb2": tf.layers.dense's (SB2's)
     name = "sac"
+
+    def __post_init__(self):
+        if self.net_init not in LAYER_INITS:
+            raise ValueError(f"net_init must be one of {list(LAYER_INITS)}, got {self.net_init!r}")
 
     def _opt(self):
         return torch_adam(self.learning_rate)
 
     def init(self, key) -> Carry:
         k_lat, k_mu, k_std, k_q1, k_q2, k_env, key = jax.random.split(key, 7)
-        hid = self.net_arch[-1]
-        actor = Actor(mlp_init(k_lat, (fenv.OBS_DIM, *self.net_arch)), torch_linear_init(k_mu, hid, fenv.ACT_DIM),
-                      torch_linear_init(k_std, hid, fenv.ACT_DIM))
+        hid, layer = self.net_arch[-1], LAYER_INITS[self.net_init]
+        actor = Actor(mlp_init(k_lat, (fenv.OBS_DIM, *self.net_arch), layer), layer(k_mu, hid, fenv.ACT_DIM),
+                      layer(k_std, hid, fenv.ACT_DIM))
         sizes = (fenv.OBS_DIM + fenv.ACT_DIM, *self.net_arch, 1)
-        critics = jax.vmap(lambda k: mlp_init(k, sizes))(jnp.stack([k_q1, k_q2]))  # one init each
+        critics = jax.vmap(lambda k: mlp_init(k, sizes, layer))(jnp.stack([k_q1, k_q2]))  # one init each
         log_alpha = jnp.log(jnp.asarray(self.ent_coef, jnp.float32))
         opt = self._opt()
         return Carry(actor, critics, critics, log_alpha, (opt.init(actor), opt.init(critics), opt.init(log_alpha)),
