@@ -61,7 +61,7 @@ def test_bad_init_is_a_clear_error():
 def test_sac_init_ablation_jobs_change_only_backend_and_init():
     from pathrl.experiments.exploration_ablations import ablation_jobs
 
-    triples = ablation_jobs("sac_init", [0], 100_000)
+    triples = ablation_jobs("sac_init", [0], 100_000) + ablation_jobs("sac_init_fused", [0], 100_000)
     assert [v.key for v, _, _ in triples] == ["sac_sb3", "sac_sb3_sb2init", "sac_sb2init"]
     for v, job, control in triples:
         changed = {k for k in set(job.kwargs) | set(control.kwargs) if job.kwargs.get(k) != control.kwargs.get(k)}
@@ -73,7 +73,7 @@ def test_sac_init_ablation_jobs_change_only_backend_and_init():
 def test_sac_init_fused_variant_is_the_fused_control_with_sb2_init():
     from pathrl.experiments.exploration_ablations import ablation_jobs
 
-    (_, _, (v, job, control)) = ablation_jobs("sac_init", [0], 1000)  # quick mode's budget
+    ((v, job, control),) = ablation_jobs("sac_init_fused", [0], 1000)  # quick mode's budget
     assert (v.key, v.label, v.control, job.name) == ("sac_sb2init", "SAC, SB2's init (fused)", ("sac", False),
                                                      "sac_sb2init-s00")
     assert job.kwargs == {**control.kwargs, "backend": "fused", "init": "sb2"} and job.kwargs["steps"] == 1000
@@ -81,7 +81,8 @@ def test_sac_init_fused_variant_is_the_fused_control_with_sb2_init():
     controls = ROOT / "results" / "exploration-fused"
     committed = json.loads((controls / "sac-s00.json").read_text())["job"]["kwargs"]
     assert committed["backend"] == "fused"
-    by_key = {v.key: (job, control) for v, job, control in ablation_jobs("sac_init", [0], 100_000, [controls])}
+    by_key = {v.key: (job, control) for name in ("sac_init", "sac_init_fused")
+              for v, job, control in ablation_jobs(name, [0], 100_000, [controls])}
     job, control = by_key["sac_sb2init"]
     assert control.name == "sac-s00" and control.kwargs == committed
     assert job.kwargs == {**committed, "init": "sb2"}

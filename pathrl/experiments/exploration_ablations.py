@@ -209,18 +209,27 @@ ABLATIONS: dict[str, Ablation] = {
             "uniform non-zero biases, `pathrl.rl.fused.nets.torch_linear_init`). Two variants run SAC on SB3, with "
             "PyTorch's init and initialised as SB2's `tf.layers.dense` (Glorot-uniform kernels, zero biases: "
             "stable_baselines/common/tf_layers.py line 57, sac/policies.py lines 198, 201, 252 and 256; "
-            "`pathrl.rl.initialisation`); a third runs it on the fused backend with SB2's init, against the fused "
-            "control, so that on the fused reproduction the initialisation is the one change.",
+            "`pathrl.rl.initialisation`). On the fused reproduction the initialisation alone is `sac_init_fused`.",
             "Table 2's SAC cell (20.4% in the paper): the backend check found sbx's SAC covering 18-24% against "
-            "SB3's 7.8-17.7% at the first configuration, and the fused reproduction's SAC (PyTorch's init) covers "
-            "12.0% (mean of 22 runs, 9.0-18.4). Is it the zero biases? Against the fused controls `sac_sb2init` "
-            "changes the initialisation only, `sac_sb3` the backend only (PyTorch's init on both) and "
-            "`sac_sb3_sb2init` both; against sbx controls every variant changes the backend.",
+            "SB3's 7.8-17.7% at the first configuration. Against the fused controls `sac_sb3` changes the backend "
+            "only (PyTorch's init on both) and `sac_sb3_sb2init` both; against sbx controls both change the backend.",
             (
                 Variant("sac_sb3", "SAC on SB3 (PyTorch's init)", ("sac", False), {"backend": "sb3"}),
                 Variant("sac_sb3_sb2init", "SAC on SB3, SB2's init", ("sac", False), {"backend": "sb3", "init": "sb2"}),
-                Variant("sac_sb2init", "SAC, SB2's init (fused)", ("sac", False), {"backend": "fused", "init": "sb2"}),
             ),
+            source=_SB2,
+        ),
+        Ablation(
+            "sac_init_fused",
+            "SAC on the fused backend initialised as SB2's `tf.layers.dense` (Glorot-uniform kernels, zero biases: "
+            "stable_baselines/common/tf_layers.py line 57, sac/policies.py lines 198, 201, 252 and 256; "
+            "`pathrl.rl.fused.nets.glorot_uniform_init`) against the fused reproduction's SAC (PyTorch's "
+            "`nn.Linear` init: Kaiming-uniform kernels, uniform non-zero biases): the initialisation is the one "
+            "change.",
+            "Table 2's SAC cell (20.4% in the paper; the fused reproduction's SAC covers 12.0%, mean of 22 runs, "
+            "9.0-18.4; sbx's SAC, zero biases too, covered 8.9 [5.4, 12.3] points more than SB3's at the first "
+            "configuration). Is it the initialisation?",
+            (Variant("sac_sb2init", "SAC, SB2's init (fused)", ("sac", False), {"backend": "fused", "init": "sb2"}),),
             source=_SB2,
         ),
     )
