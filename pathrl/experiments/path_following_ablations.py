@@ -386,6 +386,13 @@ WARMUP_METRICS = [
 ]
 
 
+#: The training curve over the epochs of the deterministic column (``det_last5``), so that the two
+#: compare the same stretch: the warm-up mean counts DDPG's first 10,000 random steps (Spinning Up's
+#: ``start_steps``), the same on every backend, which dilutes a later difference.
+TRAIN_LAST5 = ("train_last5", "reward/step, last 5 warm-up epochs (train)",
+               lambda r: _nanmean(_warm(r, "epoch_reward_per_step")[-5:]), "{:.2f}")
+
+
 def _eval_metric(kind: str, key: str):
     return lambda r: float(r.get(f"metrics_{kind}", {}).get(key, np.nan))
 
@@ -611,7 +618,7 @@ def backend_check_section(cells, sb3: dict, fused: dict) -> list[str]:
     the SB3 runs of the same seeds, per warm-up and evaluation metric (difference of the means and
     its bootstrap interval; "differs" marks a difference whose interval excludes 0, i.e. the
     backends disagree); then the SB3 grid's first pass (seed 0 of every cell)."""
-    metrics = [WARMUP_METRICS[i] for i in (1, 3, 5, 6)] + EVAL_METRICS[:1]
+    metrics = [WARMUP_METRICS[1], TRAIN_LAST5] + [WARMUP_METRICS[i] for i in (3, 5, 6)] + EVAL_METRICS[:1]
     pairs = [(c.label, c, c) for c in cells if _key(c) in CHECKED]  # a cell's name is the same on both backends
     return ["## The fused backend against SB3, cell by cell", "",
             "Fused minus SB3, per metric: the difference of the means over seeds and its 95% bootstrap interval. "
