@@ -62,10 +62,10 @@ def test_sac_init_ablation_jobs_change_only_backend_and_init():
     from pathrl.experiments.exploration_ablations import ablation_jobs
 
     triples = ablation_jobs("sac_init", [0], 100_000) + ablation_jobs("sac_init_fused", [0], 100_000)
-    assert [v.key for v, _, _ in triples] == ["sac_sb3", "sac_sb3_sb2init", "sac_sb2init"]
+    assert [v.key for v, _, _ in triples] == ["sac_sb3", "sac_sb3_sb2init", "sac_sb2init", "sac_es_sb2init"]
     for v, job, control in triples:
         changed = {k for k in set(job.kwargs) | set(control.kwargs) if job.kwargs.get(k) != control.kwargs.get(k)}
-        assert changed <= {"backend", "init"} and job.kwargs["backend"] == ("fused" if v.key == "sac_sb2init" else "sb3")
+        assert changed <= {"backend", "init"} and job.kwargs["backend"] == ("fused" if v.key.endswith("_sb2init") and "sb3" not in v.key else "sb3")
         assert control.kwargs["algo"] == "sac" and control.kwargs["timeout_as_terminal"] is True
     assert triples[1][1].kwargs["init"] == "sb2" and "init" not in triples[0][1].kwargs
 
@@ -73,7 +73,8 @@ def test_sac_init_ablation_jobs_change_only_backend_and_init():
 def test_sac_init_fused_variant_is_the_fused_control_with_sb2_init():
     from pathrl.experiments.exploration_ablations import ablation_jobs
 
-    ((v, job, control),) = ablation_jobs("sac_init_fused", [0], 1000)  # quick mode's budget
+    ((v, job, control), es) = ablation_jobs("sac_init_fused", [0], 1000)  # quick mode's budget
+    assert es[1].kwargs == {**es[2].kwargs, "backend": "fused", "init": "sb2"} and es[2].kwargs["exploring_starts"]
     assert (v.key, v.label, v.control, job.name) == ("sac_sb2init", "SAC, SB2's init (fused)", ("sac", False),
                                                      "sac_sb2init-s00")
     assert job.kwargs == {**control.kwargs, "backend": "fused", "init": "sb2"} and job.kwargs["steps"] == 1000

@@ -226,10 +226,11 @@ ABLATIONS: dict[str, Ablation] = {
             "`pathrl.rl.fused.nets.glorot_uniform_init`) against the fused reproduction's SAC (PyTorch's "
             "`nn.Linear` init: Kaiming-uniform kernels, uniform non-zero biases): the initialisation is the one "
             "change.",
-            "Table 2's SAC cell (20.4% in the paper; the fused reproduction's SAC covers 12.0%, mean of 22 runs, "
-            "9.0-18.4; sbx's SAC, zero biases too, covered 8.9 [5.4, 12.3] points more than SB3's at the first "
-            "configuration). Is it the initialisation?",
-            (Variant("sac_sb2init", "SAC, SB2's init (fused)", ("sac", False), {"backend": "fused", "init": "sb2"}),),
+            "Table 2's SAC cells (20.4% and, with exploring starts, 61.0% in the paper; the fused reproduction's "
+            "SAC covers 12.0%, mean of 22 runs, 9.0-18.4, and 66.5%; sbx's SAC, zero biases too, covered 8.9 "
+            "[5.4, 12.3] points more than SB3's at the first configuration). Is it the initialisation?",
+            (Variant("sac_sb2init", "SAC, SB2's init (fused)", ("sac", False), {"backend": "fused", "init": "sb2"}),
+             Variant("sac_es_sb2init", "SAC + ES, SB2's init (fused)", ("sac", True), {"backend": "fused", "init": "sb2"})),
             source=_SB2,
         ),
     )
