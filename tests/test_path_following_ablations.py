@@ -281,3 +281,14 @@ def test_the_ppo_update_report_contrasts_each_change_with_its_preset(tmp_path):
     row = next(line for line in text.splitlines() if line.startswith("| Spinning Up + lambda 0.95 vs Spinning Up"))
     assert "3 vs 3" in row and "**holds**" in row  # each change against the preset it starts from
     assert "Spinning Up's update alone" in text and (tmp_path / "cells.png").exists()
+
+
+def test_the_committed_curriculum_loads_its_own_and_its_shared_runs_in_quick_mode(tmp_path):
+    from matplotlib.figure import Figure
+
+    cells, done = ab.committed_runs("curriculum")
+    assert len(done) >= 15 and all(r["train_steps"] == ab.FIGURE3_EPOCHS * ab.EPOCH for r in done.values())
+    assert {r.get("shared_from") for r in done.values()} >= {"figure3", "rotation"}
+    fig, lines = ab.committed_curriculum()
+    assert isinstance(fig, Figure) and "## With minus without the curriculum" in lines
+    assert ab.committed_curriculum(folder=tmp_path / "curriculum") == (None, [])

@@ -540,8 +540,33 @@ def committed_runs(name: str, folder=None) -> tuple[list[Cell], dict]:
     a = ABLATIONS[name]
     s = dict(steps_per_epoch=EPOCH, seeds=a["seeds"], n_eval_random=a["n_eval_random"], n_eval_star=a["n_eval_star"])
     cells = a["cells"]()
-    done = {j.name: r for j in make_jobs(name, s, cells) if (r := load_result(folder, j.name)) is not None}
+    jobs = make_jobs(name, s, cells)
+    done = {j.name: r for j in jobs if (r := load_result(folder, j.name)) is not None}
+    if a.get("shares"):  # and the same jobs finished by the ablations it shares runs with
+        done.update(shared_runs(name, with_backends([j for j in jobs if j.name not in done], folder, fused=True),
+                                folder))
     return cells, done
+
+
+def curriculum_section(cells, results: dict) -> list[str]:
+    """The curriculum ablation's tables (markdown lines): each cell's deterministic evaluation on
+    random polylines, and with minus without the curriculum per algorithm, with its interval."""
+    metrics = EVAL_METRICS[:3]
+    pairs = [(f"{cells[i].algo.upper()}: curriculum vs none", cells[i], cells[i + 1]) for i in (0, 2)]
+    return ["## Evaluation on random polylines (deterministic)", "", cell_table(cells, results, metrics)[0], "",
+            "## With minus without the curriculum", "", contrast_table(pairs, results, metrics), ""]
+
+
+def curriculum_panels(cells) -> list[tuple[str, list[Cell]]]:
+    return [(a.upper(), [c for c in cells if c.algo == a]) for a in ("ddpg", "ppo")]
+
+
+def committed_curriculum(folder=None) -> tuple:
+    """The committed ``curriculum`` runs (its own and those it shares): ``(figure or None, the
+    markdown lines of :func:`curriculum_section`)``; nothing is trained."""
+    cells, done = committed_runs("curriculum", folder)
+    fig = plot_curves(curriculum_panels(cells), done, None, WARMUP_EPOCHS)
+    return fig, curriculum_section(cells, done) if done else []
 
 
 def committed_figure3(folder=None) -> tuple:
@@ -702,13 +727,8 @@ def report(name: str, results: dict, out: Path, command: str, wall: float) -> st
         lines += backend_check_section(cells, done, _fused_runs(out))
         figs = []
     else:  # curriculum
-        metrics = EVAL_METRICS[:3]
-        lines += ["## Evaluation on random polylines (deterministic)", "", cell_table(cells, done, metrics)[0], "",
-                  "## With minus without the curriculum", "",
-                  contrast_table([(f"{a.upper()}: curriculum vs none", c, n) for a, c, n in
-                                  ((cells[i].algo, cells[i], cells[i + 1]) for i in (0, 2))], done, metrics), ""]
-        plot_curves([(f"{a.upper()}", [c for c in cells if c.algo == a]) for a in ("ddpg", "ppo")], done,
-                    out / "curves.png", WARMUP_EPOCHS)
+        lines += curriculum_section(cells, done)
+        plot_curves(curriculum_panels(cells), done, out / "curves.png", WARMUP_EPOCHS)
         figs = ["curves.png"]
     lines += ["Figures: " + ", ".join(f"`{f}`" for f in figs if (out / f).exists()) + ". Interpretation: "
               "`results/path_following/NOTES.md` (by hand)."]
