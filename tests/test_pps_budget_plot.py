@@ -106,3 +106,16 @@ def test_the_summary_keeps_held_out_seeds_apart(folder, tmp_path):
     assert f"held-out seeds {seed}, the test of that choice:" in text
     assert text.count("score median") == 4 + 3 + 3  # all seeds with the rule, then each group's three budgets
     assert pps_budget.budget_study(folder).summary().count("held-out") == 0  # only chosen seeds: no split
+
+
+def test_the_ablation_runs_the_sac_it_is_scored_against_where_no_reproduction_has_it(folder):
+    """Held-out seeds beyond the reproduction's need their SAC runs too (``also_runs``): quick mode
+    has no reproduction, so SAC runs into the ablation's folder and every budget is scored against it."""
+    from pathrl.experiments.runner import load_result
+
+    sac = load_result(folder, "sac-s00")
+    assert sac is not None and sac["steps"] == 300
+    summary = json.loads((folder / "summary.json").read_text())
+    for row in summary["rows"]:
+        assert row["vs_sac"] == pytest.approx(row["median"] - sac["score"])
+    assert "(1 committed runs" in (folder / "README.md").read_text()

@@ -191,7 +191,7 @@ def write_ablation(ablation, pairs, out, steps: int, n_seeds: int, command: str,
     folders a lead's reproduction runs are read from (:func:`_leads`)."""
     out = Path(out)
     if ablation.name == "pps_budget":
-        return _write_budget(ablation, pairs, out, steps, n_seeds, command, controls)
+        return _write_budget(ablation, pairs, out, steps, n_seeds, command, controls, control_dirs)
     rows = []
     for v in ablation.variants:
         rows.append(_variant_row(v, [p for p in pairs if p[0] is v]))
@@ -323,11 +323,11 @@ def _budget_groups(runs, sac, selected_on) -> list[tuple[str, list, list]]:
     return groups
 
 
-def _write_budget(ablation, pairs, out, steps, n_seeds, command, controls: str) -> dict:
+def _write_budget(ablation, pairs, out, steps, n_seeds, command, controls: str, control_dirs=()) -> dict:
     selected_on = ablation.extra.get("selected_on", range(0))
     runs = [r for _, _, r, _ in pairs if r is not None]
     controls_pps = [c for _, _, _, c in pairs if c is not None]
-    sac = _committed("sac", [s for _, s, _, _ in pairs], out, steps)
+    sac = _committed("sac", [s for _, s, _, _ in pairs], out, steps, folders=list(control_dirs) or None)
     groups = [(title, _budget_rows(g_runs, g_sac), g_sac) for title, g_runs, g_sac in _budget_groups(runs, sac, selected_on)]
     rows = groups[0][1]
     _write_csv(out / "table.csv", [dict(r, seeds=title) for title, g_rows, _ in groups for r in g_rows],

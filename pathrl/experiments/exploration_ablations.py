@@ -117,7 +117,9 @@ ABLATIONS: dict[str, Ablation] = {
             "the critic undertrained? The budget of 3e5 was chosen on seeds 0-10 (the one budget whose lead over SAC "
             "excluded 0 there), so seeds from 11 on are its held-out test, reported apart.",
             (Variant("pps_budget", "PPS, budget sweep", ("pps", False), {}, "pathrl.experiments.exploration_ablations:run_pps_budget"),),
-            extra={"selected_on": BUDGET_CHOSEN_ON},
+            # also_runs: the reproduction's runs the report compares with besides the control, run into the
+            # ablation's folder for seeds the reproduction lacks (the held-out seeds from 22 on)
+            extra={"selected_on": BUDGET_CHOSEN_ON, "also_runs": (("sac", False),)},
         ),
         Ablation(
             "ddpg_obs_clip",
@@ -343,13 +345,13 @@ def _budget_score(trace: list[dict], budget: int, every: int) -> dict:
 
 
 # ------------------------------------------------------------------------------- jobs and controls
-def _control_job(variant: Variant, seed: int, steps: int, control_dirs=()) -> Job:
-    """The reproduction's job for ``variant``'s control method and ``seed``. A control already
-    finished in one of ``control_dirs`` keeps the backend that made it, as a resumed reproduction
-    does, so that the variant (which takes the control's arguments) runs on the same backend."""
+def _control_job(method: tuple, seed: int, steps: int, control_dirs=()) -> Job:
+    """The reproduction's job for ``method`` (``(algo, exploring starts)``) and ``seed``. A run
+    already finished in one of ``control_dirs`` keeps the backend that made it, as a resumed
+    reproduction does, so that a variant (which takes its control's arguments) runs on the same backend."""
     from pathrl.experiments.exploration import _keep_finished_backends
 
-    (job,) = make_jobs([seed], steps, [variant.control])
+    (job,) = make_jobs([seed], steps, [method])
     for d in control_dirs:
         (kept,) = _keep_finished_backends([job], Path(d))
         if _find_control(kept, [Path(d)]) is not None:
@@ -365,7 +367,7 @@ def ablation_jobs(name: str, seeds, steps: int, control_dirs=()) -> list[tuple[V
     out = []
     for seed in seeds:
         for v in ABLATIONS[name].variants:
-            control = _control_job(v, seed, steps, control_dirs)
+            control = _control_job(v.control, seed, steps, control_dirs)
             if v.fn.endswith("run_pps_budget"):
                 kw = {"seed": seed, "steps": steps}
                 if steps < 100_000:  # quick mode: budgets a smoke run can reach
@@ -409,7 +411,9 @@ def reproduce_ablation(name: str, seeds=None, steps=None, jobs=None, quick=False
     control_dirs = [out] + ([] if quick else [Path(controls) if controls is not None else Path("results/exploration")])
     triples = ablation_jobs(name, range(first_seed, first_seed + n_seeds), steps, control_dirs)
     to_run = [job for _, job, _ in triples]
-    for _, _, control in triples:
+    also = [_control_job(m, s, steps, control_dirs) for s in range(first_seed, first_seed + n_seeds)
+            for m in ABLATIONS[name].extra.get("also_runs", ())]
+    for control in [c for _, _, c in triples] + also:
         if _find_control(control, control_dirs) is None and control.name not in {j.name for j in to_run}:
             to_run.append(control)
     if report_only:
