@@ -1,6 +1,7 @@
 """The spinning metric, the speed-curvature correlation, the interval helpers that count every
 run, and the ablation grids and report of ``pathrl reproduce path-following --ablation``."""
 
+import dataclasses
 import math
 
 import gymnasium as gym
@@ -114,6 +115,9 @@ def test_ablation_grids():
     assert all("prog3" in j.name for j in progress) and not any("progress_reward" in j.kwargs["env_kwargs"] for j in jobs)
     assert {j.kwargs["env_kwargs"]["on_leave"] for j in f3 if "algo" in j.kwargs} == {ab.FIGURE3_EXIT_RULE}
     assert sum("algo" in j.kwargs for j in ab.make_jobs("curriculum", dict(s, seeds=10))) == 40
+    versus = [(a, b) for t, a, b in ab.exit_trap_contrasts(cells) if t.endswith("PPO vs DDPG")]
+    assert len(versus) == 12  # every exit rule x discount x preset cell, PPO against DDPG in it
+    assert all((a.algo, b.algo) == ("ppo", "ddpg") and a == dataclasses.replace(b, algo="ppo") for a, b in versus)
     with pytest.raises(ValueError, match="ablation"):
         ab.settings("nope")
 

@@ -467,7 +467,8 @@ def contrast_table(pairs, results: dict, metrics, results_b: dict | None = None,
 
 def exit_trap_contrasts(cells) -> list[tuple[str, Cell, Cell]]:
     """Each cell against the earlier setting (terminate, gamma 0.99, line at the edge) of its
-    algorithm and preset, and Spinning Up against SB3's defaults in the same cell."""
+    algorithm and preset, Spinning Up against SB3's defaults in the same cell, and PPO against
+    DDPG in the same cell (Fig. 3's order: does any factor of the grid put PPO above DDPG?)."""
     by = {(c.algo, c.preset, c.on_leave, c.gamma, c.warmup_path): c for c in cells}
     pairs = []
     for c in cells:
@@ -482,6 +483,10 @@ def exit_trap_contrasts(cells) -> list[tuple[str, Cell, Cell]]:
         other = by.get((c.algo, "path_following", c.on_leave, c.gamma, c.warmup_path))
         if c.preset == "spinning_up" and other is not None:
             pairs.append((f"{c.algo.upper()} {c.on_leave}, gamma {c.gamma:g}: Spinning Up vs SB3 defaults", c, other))
+    for c in cells:
+        ddpg = by.get(("ddpg", c.preset, c.on_leave, c.gamma, c.warmup_path))
+        if c.algo == "ppo" and ddpg is not None:
+            pairs.append((f"{PRESET_NAMES[c.preset]}, {c.on_leave}, gamma {c.gamma:g}: PPO vs DDPG", c, ddpg))
     return pairs
 
 
