@@ -34,8 +34,8 @@ def test_fused_runs_the_sb2_preset_only_and_says_what_it_cannot_express():
         fused.make("ppo", obs_clip=5.0)
     with pytest.raises(ValueError, match="algo must be one of"):
         fused.make("td3")
-    with pytest.raises(ValueError, match=r"init='sb2' on the fused backend is implemented for \['sac'\] only"):
-        run_online("ddpg", False, 0, 200, backend=FUSED, init="sb2")  # fused SAC takes it (test_initialisation)
+    with pytest.raises(ValueError, match=r"init='sb2' on the fused backend is implemented for \['sac', 'ddpg'\] only"):
+        run_online("ppo", False, 0, 200, backend=FUSED, init="sb2")  # fused SAC and DDPG take it (test_initialisation)
     with pytest.raises(ValueError, match="backend must be one of"):
         check_backend("fused", "sac")  # make_agent's backends: SB3-API agents only
 

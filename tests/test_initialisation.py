@@ -1,6 +1,7 @@
 """pathrl.rl.initialisation: SB2's ``tf.layers.dense`` initialisation on SB3 models (and where the
-fused backend takes it: SAC only; its layers in tests/test_fused_sac.py), and the ``sac_init``
-ablation's jobs that use it."""
+fused backend takes it: SAC and DDPG; their layers in tests/test_fused_sac.py and
+tests/test_fused_ddpg.py), and the ``sac_init``, ``sac_init_fused`` and ``ddpg_sb2_nets`` ablations'
+jobs that use it."""
 
 import json
 import math
@@ -49,13 +50,13 @@ def test_sb2_init_zero_biases_glorot_weights_and_targets_copied(algo):
 def test_bad_init_is_a_clear_error():
     with pytest.raises(ValueError, match=r"init must be one of \[None, 'sb2'\], got 'glorot'"):
         make_agent("sac", DoubleIntegratorEnv(), init="glorot")
-    with pytest.raises(ValueError, match=r"needs backend='sb3' \(torch layers\) or 'fused' \(SAC\), got 'sbx'"):
+    with pytest.raises(ValueError, match=r"needs backend='sb3' \(torch layers\) or 'fused' \(SAC, DDPG\), got 'sbx'"):
         check_init("sb2", "sbx")
     assert check_init(None, "sbx") is None
     assert check_init("sb2", "fused", "sac") == "sb2" and check_init("sb2", "sb3", "ddpg") == "sb2"
-    for algo in ("ddpg", "ppo"):
-        with pytest.raises(ValueError, match=f"implemented for \\['sac'\\] only, got algo='{algo}'"):
-            check_init("sb2", "fused", algo)
+    assert check_init("sb2", "fused", "ddpg") == "sb2"
+    with pytest.raises(ValueError, match=r"implemented for \['sac', 'ddpg'\] only, got algo='ppo'"):
+        check_init("sb2", "fused", "ppo")
 
 
 def test_sac_init_ablation_jobs_change_only_backend_and_init():
@@ -104,3 +105,31 @@ def test_run_online_passes_the_init_to_fused_sac():
 
     r = run_online("sac", False, 0, 200, backend="fused", init="sb2")  # fused SAC's net_init
     assert r["init"] == "sb2" and r["backend"] == "fused"
+
+
+def test_run_online_passes_the_init_to_fused_ddpg():
+    from pathrl.experiments.exploration import run_online
+
+    r = run_online("ddpg", True, 0, 200, backend="fused", init="sb2")  # fused DDPG's net_init: SB2's nets
+    assert r["init"] == "sb2" and r["backend"] == "fused"
+    assert not np.array_equal(r["states"], run_online("ddpg", True, 0, 200, backend="fused")["states"])
+
+
+def test_ddpg_sb2_nets_variants_are_the_fused_controls_with_sb2_init():
+    from pathrl.experiments.exploration_ablations import ABLATIONS, ablation_jobs
+
+    a = ABLATIONS["ddpg_sb2_nets"]
+    assert "lines 161-162" in a.changes and "15.5%" in a.tests and "64.8%" in a.tests and "Figure 3" in a.tests
+    triples = ablation_jobs("ddpg_sb2_nets", [0], 1000)  # quick mode's budget
+    assert [(v.key, v.control, job.name) for v, job, _ in triples] == [
+        ("ddpg_sb2nets", ("ddpg", False), "ddpg_sb2nets-s00"), ("ddpg_es_sb2nets", ("ddpg", True), "ddpg_es_sb2nets-s00")]
+    for v, job, control in triples:
+        assert job.kwargs == {**control.kwargs, "backend": "fused", "init": "sb2"}, v.key
+        assert control.kwargs["algo"] == "ddpg" and control.kwargs["exploring_starts"] is v.control[1]
+        assert control.kwargs["obs_clip"] == 5.0 and control.kwargs["timeout_as_terminal"] is True  # SB2_JOB_SETTINGS
+    # against the committed fused reproduction: its DDPG runs are the controls, the variants add init only
+    controls = ROOT / "results" / "exploration-fused"
+    for v, job, control in ablation_jobs("ddpg_sb2_nets", [0], 100_000, [controls]):
+        committed = json.loads((controls / f"{control.name}.json").read_text())["job"]["kwargs"]
+        assert committed["backend"] == "fused" and control.kwargs == committed, v.key
+        assert job.kwargs == {**committed, "init": "sb2"}, v.key

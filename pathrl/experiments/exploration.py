@@ -219,8 +219,9 @@ def run_online(
     ``"sb3"``, ``"sbx"``, ``"fused"`` (:mod:`pathrl.rl.fused`: env, buffer and update in one
     compiled loop; the "sb2" preset only) or None, the faster one installed
     (:func:`pathrl.rl.backends.default_backend`); the result records the one used. ``init="sb2"``
-    initialises the networks as SB2 did (on SB3, or SAC on the fused backend:
-    :mod:`pathrl.rl.initialisation`); the result records it when given.
+    initialises the networks as SB2 did (on SB3: its ``tf.layers.dense`` init on every torch layer;
+    on the fused backend, SAC or DDPG: their ``net_init``, for DDPG SB2's DDPG networks, init and
+    the critic's late action input; :mod:`pathrl.rl.initialisation`); the result records it when given.
     """
     from pathrl.analysis.evaluation import evaluation_schedule
     from pathrl.rl.initialisation import check_init
@@ -308,13 +309,13 @@ def _train_fused(algo, exploring_starts, seed, steps, preset, timeout_as_termina
                  progress, init) -> dict:
     """:func:`run_online`'s training on the fused backend (:mod:`pathrl.rl.fused`): the same
     states, evaluations and episode returns, from one compiled loop; ``init`` ("sb2", which
-    :func:`run_online` has checked, or None) becomes fused SAC's ``net_init``."""
+    :func:`run_online` has checked, or None) becomes the fused SAC's or DDPG's ``net_init``."""
     from pathrl.rl import fused
     from pathrl.rl.fused.loop import train
 
     agent = fused.make(algo, preset, exploring_starts=exploring_starts, timeout_as_terminal=timeout_as_terminal,
                        obs_clip=obs_clip, **agent_kw)
-    if init is not None:  # run_online checked it (check_init): fused SAC's net_init
+    if init is not None:  # run_online checked it (check_init): the fused SAC's or DDPG's net_init
         agent = dataclasses.replace(agent, net_init=init)
     t0 = time.perf_counter()
     out = train(agent, seed, steps, eval_episodes=schedule, progress=progress)

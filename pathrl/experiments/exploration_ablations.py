@@ -235,6 +235,27 @@ ABLATIONS: dict[str, Ablation] = {
              Variant("sac_es_sb2init", "SAC + ES, SB2's init (fused)", ("sac", True), {"backend": "fused", "init": "sb2"})),
             source=_SB2,
         ),
+        Ablation(
+            "ddpg_sb2_nets",
+            "DDPG on the fused backend with SB2's DDPG networks (`DDPG(net_init=\"sb2\")`, "
+            "`pathrl.rl.fused.ddpg`; stable_baselines/ddpg/policies.py, FeedForwardPolicy): hidden layers as "
+            "`tf.layers.dense`'s default, Glorot-uniform kernels and zero biases (lines 135-139 and 156-160), "
+            "output kernels uniform in ±3e-3 with zero biases (lines 140-142, the actor's under its tanh, and "
+            "165-167, the critic's), and the critic reading the observation alone in its first layer with the "
+            "action concatenated after it (lines 161-162), against the fused reproduction's DDPG (SB3's networks: "
+            "PyTorch's `nn.Linear` init, uniform non-zero biases, the action at the critic's input): the networks "
+            "are the one change. With zero biases and no action noise the actor outputs exactly 0 at the start "
+            "state (0, 0) and its ReLU layers pass no gradient there (as sbx's DDPG, "
+            "`pathrl.rl.backends.SBX_DIFFERENCES`), so without exploring starts the run is expected never to leave "
+            "(0, 0) (`tests/test_fused_ddpg.py`).",
+            "Table 2's DDPG cells (15.5% and, with exploring starts, 59.0% in the paper; the fused reproduction's "
+            "DDPG covers 16.2% and 64.8%, means of 22 runs) and Figure 3's DDPG claims (PPS beats DDPG; DDPG scores "
+            "higher without exploring starts than with them). Do SB2's networks move either cell toward the paper's?",
+            (Variant("ddpg_sb2nets", "DDPG, SB2's networks (fused)", ("ddpg", False), {"backend": "fused", "init": "sb2"}),
+             Variant("ddpg_es_sb2nets", "DDPG + ES, SB2's networks (fused)", ("ddpg", True),
+                     {"backend": "fused", "init": "sb2"})),
+            source=_SB2,
+        ),
     )
 }
 

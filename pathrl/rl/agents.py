@@ -308,7 +308,8 @@ def make_agent(algo: str, env, preset: str = "sb2", seed: int = 0, backend: str 
     SB2's DDPG did: :class:`ClippedObservation` on SB3, the replay buffer's samples and ``predict``
     on sbx (:mod:`pathrl.rl.observation_clip`); the buffer keeps the raw observations. ``init="sb2"``
     initialises the torch layers as SB2's ``tf.layers.dense`` did (:mod:`pathrl.rl.initialisation`;
-    SB3 only); None keeps the backend's own.
+    SB3 only; for DDPG SB2's hidden-layer init only, not its output init or critic); None keeps the
+    backend's own.
     """
     from pathrl.rl.backends import check_backend, sbx_kwargs
     from pathrl.rl.initialisation import apply_init, check_init

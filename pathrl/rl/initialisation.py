@@ -8,23 +8,38 @@ layers; ``stable_baselines/sac/policies.py`` lines 198 and 201, the mean and log
 and sbx flax's ``Dense`` default (LeCun-normal kernel, zero bias). :func:`sb2_dense_init` gives an
 SB3 model SB2's, so that an ablation can tell the initialisation from the backend
 (``sac_init`` in :mod:`pathrl.experiments.exploration_ablations`). The fused backend's SAC draws
-the same initialisation in JAX (``SAC(net_init="sb2")``, :func:`pathrl.rl.fused.nets.glorot_uniform_init`);
-its DDPG and PPO do not implement it.
+the same initialisation in JAX (``SAC(net_init="sb2")``, :func:`pathrl.rl.fused.nets.glorot_uniform_init`).
+
+SB2's DDPG networks differ from its SAC's beyond the initialisation (``stable_baselines/ddpg/policies.py``
+at 259f278): Glorot-uniform hidden layers with zero biases (lines 136 and 157), but output kernels
+uniform in ±3e-3 (lines 140-142 and 165-167), and a critic that joins the action after its first
+hidden layer (lines 161-162), not at its input. The fused DDPG builds those networks
+(``DDPG(net_init="sb2")``, :mod:`pathrl.rl.fused.ddpg`; the ``ddpg_sb2_nets`` ablation); on SB3,
+:func:`sb2_dense_init` gives DDPG SB2's hidden-layer init only. The fused PPO does not implement
+``init``.
 """
 
 from __future__ import annotations
 
 #: The initialisations :func:`apply_init` knows: None keeps the backend's own.
 INITS = (None, "sb2")
-#: The fused backend's algorithms that implement ``init="sb2"`` (:mod:`pathrl.rl.fused.sac`).
-FUSED_INIT_ALGOS = ("sac",)
+#: The fused backend's algorithms that implement ``init="sb2"``: SAC's ``net_init``
+#: (:mod:`pathrl.rl.fused.sac`, SB2's SAC init) and DDPG's (:mod:`pathrl.rl.fused.ddpg`, SB2's DDPG
+#: networks: init and the critic's late action input).
+FUSED_INIT_ALGOS = ("sac", "ddpg")
 
 
 def sb2_dense_init(model):
     """Re-initialise every ``nn.Linear`` of an SB3 ``model``'s policy as ``tf.layers.dense`` does
     (Glorot-uniform weights, zero biases), then copy the online networks into their targets, as
     SB3 does at construction. Draws from torch's global generator, which ``make_agent`` has
-    seeded, so the same seed gives the same networks. Returns ``model``."""
+    seeded, so the same seed gives the same networks. Returns ``model``.
+
+    That is SB2's SAC init on every layer. For DDPG it is SB2's hidden-layer init only: SB2's DDPG
+    drew its output kernels uniform in ±3e-3 (``stable_baselines/ddpg/policies.py`` lines 140-142
+    and 165-167), which this leaves Glorot, and joined the action after the critic's first hidden
+    layer (lines 161-162), where SB3's critic keeps it at the input. SB2's DDPG networks in full are
+    the fused backend's (``DDPG(net_init="sb2")``)."""
     import torch as th
     from torch import nn
 
@@ -51,7 +66,8 @@ def check_init(init: str | None, backend: str, algo: str | None = None) -> str |
             raise ValueError(f"init={init!r} on the fused backend is implemented for {list(FUSED_INIT_ALGOS)} "
                              f"only, got algo={algo!r}: use backend='sb3'")
         return init
-    raise ValueError(f"init={init!r} needs backend='sb3' (torch layers) or 'fused' (SAC), got {backend!r}")
+    raise ValueError(f"init={init!r} needs backend='sb3' (torch layers) or 'fused' "
+                     f"({', '.join(a.upper() for a in FUSED_INIT_ALGOS)}), got {backend!r}")
 
 
 def apply_init(model, init: str | None, backend: str):

@@ -21,7 +21,8 @@ learning rates:
   with torch's ``nn.Linear`` init, non-zero biases included (without them the actor outputs 0 at
   (0, 0) and never moves: :data:`pathrl.rl.backends.SBX_DIFFERENCES`); the critic reads
   ``concat(obs, action)``; ``obs_clip`` clamps the observation at every network's input, as
-  :class:`~pathrl.rl.agents.ClippedObservation` (SB2's ``observation_range``);
+  :class:`~pathrl.rl.agents.ClippedObservation` (SB2's ``observation_range``). That is
+  ``net_init=None``; ``net_init="sb2"`` gives SB2's DDPG networks instead (below);
 - Adam as torch's (betas 0.9 / 0.999, eps 1e-8, no weight decay).
 
 ``tests/test_fused_ddpg.py`` runs three gradient steps here and in ``SB2DDPG.train`` from the same
@@ -47,6 +48,29 @@ Differences from SB3:
   float32 env (:mod:`pathrl.rl.fused.env`; the gymnasium env steps in float64);
 - SB3 also trains after the very last rollout; a run here stops at the last env step, whose
   evaluation sees the same policy as SB3's callback does (:mod:`pathrl.rl.fused.loop`).
+
+``net_init="sb2"``: the networks of SB2's DDPG (``stable_baselines/ddpg/policies.py``,
+``FeedForwardPolicy``, github:hill-a/stable-baselines at 259f278), in place of SB3's:
+
+- hidden layers ``tf.layers.dense(h, layer_size)`` with ``tf.layers.dense``'s defaults, a
+  Glorot-uniform kernel and a zero bias, then ReLU (lines 135-139, the actor's; 156-160, the
+  critic's): :func:`~pathrl.rl.fused.nets.glorot_uniform_init`;
+- the output layers' kernels uniform in ±3e-3, biases zero (``tf.random_uniform_initializer(minval=-3e-3,
+  maxval=3e-3)``, lines 140-142, the actor's, under its tanh; 165-167, the critic's ``qf_output``):
+  :func:`~pathrl.rl.fused.nets.uniform_init` (:data:`SB2_OUTPUT_LIMIT`);
+- the critic reads the observation alone in its first layer and gets the action concatenated to
+  that layer's activation (lines 161-162: ``if i == 0: qf_h = tf.concat([qf_h, action], axis=-1)``),
+  so its second layer has fan-in ``net_arch[0] + act_dim``
+  (:func:`~pathrl.rl.fused.nets.late_input_mlp`); SB3's critic reads ``concat(obs, action)`` at its input;
+- the targets start as copies of the online networks (``ddpg.py`` lines 89-98 ``get_target_updates``'
+  ``init_updates``, run by ``_initialize`` at line 723), as SB3's do.
+
+The keys are split as for ``net_init=None`` (one per network, then one per layer), so a seed draws
+the same key per layer under both; what is drawn from it differs. ``net_init=None`` keeps SB3's
+networks draw for draw. With zero biases the actor outputs exactly 0 at the observation (0, 0), as
+sbx's does (:data:`pathrl.rl.backends.SBX_DIFFERENCES`), and ReLU passes no gradient there (the
+critic's dQ/da is 0 when every hidden pre-activation is 0), so without action noise or exploring
+starts a run never leaves the double integrator's start (``tests/test_fused_ddpg.py``).
 """
 
 from __future__ import annotations
@@ -65,11 +89,23 @@ from pathrl.rl.fused.nets import (
     buffer_add,
     buffer_init,
     buffer_sample,
+    glorot_uniform_init,
+    late_input_mlp,
+    late_input_mlp_init,
     mlp,
     mlp_init,
     polyak,
     torch_adam,
+    uniform_init,
 )
+
+#: The networks of each ``net_init``: None, SB3's (torch's ``nn.Linear`` init, the critic on
+#: ``concat(obs, action)``); "sb2", SB2's DDPG networks (the module docstring). The keys of
+#: :data:`pathrl.rl.initialisation.INITS`.
+NET_INITS = (None, "sb2")
+#: SB2's DDPG output kernels: ``tf.random_uniform_initializer(minval=-3e-3, maxval=3e-3)``
+#: (``stable_baselines/ddpg/policies.py`` lines 141-142 and 166-167 at 259f278).
+SB2_OUTPUT_LIMIT = 3e-3
 
 
 class Nets(NamedTuple):
@@ -114,9 +150,18 @@ class DDPG:
     # the env (pathrl.rl.fused.env.DoubleIntegrator's interface); None: the double integrator,
     # with exploring_starts
     env: object = None
+    # None: SB3's networks (torch's nn.Linear init, action at the critic's input); "sb2": SB2's DDPG
+    # networks (ddpg/policies.py lines 135-167: Glorot hidden layers, ±3e-3 output kernels, zero
+    # biases, the action joined after the critic's first layer)
+    net_init: str | None = None
     name = "ddpg"
 
     def __post_init__(self):
+        if self.net_init not in NET_INITS:
+            raise ValueError(f"net_init must be one of {list(NET_INITS)}, got {self.net_init!r}")
+        if self.net_init == "sb2" and not self.net_arch:
+            raise ValueError("net_init='sb2' needs a hidden layer (SB2's critic joins the action after its first), "
+                             f"got net_arch={self.net_arch!r}")
         if self.env is not None and self.exploring_starts:
             raise ValueError("exploring_starts is the double integrator's setting: give it to that env, not with env=")
 
@@ -134,7 +179,11 @@ class DDPG:
         return jnp.tanh(mlp(actor, self._clip(obs)))
 
     def q(self, critic, obs, action):
-        """Q(obs, action), the critic on concat(obs, action) (``ContinuousCritic``)."""
+        """Q(obs, action): the critic on concat(obs, action) (``ContinuousCritic``), or with
+        ``net_init="sb2"`` on the observation with the action joined after its first hidden layer
+        (SB2's ``make_critic``, ``ddpg/policies.py`` lines 161-162)."""
+        if self.net_init == "sb2":
+            return late_input_mlp(critic, self._clip(obs), action)[..., 0]
         return mlp(critic, jnp.concatenate([self._clip(obs), action], axis=-1))[..., 0]
 
     def td_target(self, nets: Nets, reward, next_obs, done):
@@ -146,9 +195,15 @@ class DDPG:
     def init(self, key) -> Carry:
         k_actor, k_critic, k_env, key = jax.random.split(key, 4)
         task, sizes = self.task, list(self.net_arch)
-        actor = mlp_init(k_actor, [task.obs_dim, *sizes, task.act_dim])
-        critic = mlp_init(k_critic, [task.obs_dim + task.act_dim, *sizes, 1])
-        # SB3 copies the online weights into the targets (td3/policies.py make_actor / make_critic).
+        if self.net_init == "sb2":  # SB2's DDPG networks (module docstring), the keys as below
+            out = uniform_init(SB2_OUTPUT_LIMIT)
+            actor = mlp_init(k_actor, [task.obs_dim, *sizes, task.act_dim], glorot_uniform_init, out)
+            critic = late_input_mlp_init(k_critic, [task.obs_dim, *sizes, 1], task.act_dim, glorot_uniform_init, out)
+        else:
+            actor = mlp_init(k_actor, [task.obs_dim, *sizes, task.act_dim])
+            critic = mlp_init(k_critic, [task.obs_dim + task.act_dim, *sizes, 1])
+        # SB3 copies the online weights into the targets (td3/policies.py make_actor / make_critic);
+        # SB2 as well (ddpg.py lines 89-98 and 723).
         zero = jnp.zeros((), jnp.int32)
         nets = Nets(actor, critic, actor, critic, torch_adam(self.actor_lr).init(actor),
                     torch_adam(self.critic_lr).init(critic), zero)

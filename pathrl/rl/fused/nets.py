@@ -6,8 +6,11 @@
   a = sqrt(5), ``torch/nn/modules/linear.py`` ``reset_parameters``), used by SB3's SAC and DDPG;
   and :func:`orthogonal_init`, SB3's ``ortho_init`` for PPO (orthogonal weights of a given gain,
   zero biases: ``stable_baselines3/common/policies.py`` ``init_weights``). A third, of the SB2
-  networks themselves: :func:`glorot_uniform_init`, ``tf.layers.dense``'s default (for fused SAC's
-  ``net_init="sb2"``, :mod:`pathrl.rl.initialisation`).
+  networks themselves: :func:`glorot_uniform_init`, ``tf.layers.dense``'s default (for the fused
+  SAC's and DDPG's ``net_init="sb2"``, :mod:`pathrl.rl.initialisation`), and :func:`uniform_init`,
+  the ``tf.random_uniform_initializer(-3e-3, 3e-3)`` of SB2's DDPG output layers.
+- :func:`mlp` and, for SB2's DDPG critic, :func:`late_input_mlp_init` / :func:`late_input_mlp`: an
+  MLP with a second input joined after its first hidden layer.
 - :func:`polyak`: target <- (1 - tau) target + tau online (SB3's ``polyak_update``).
 - :func:`torch_adam` and :func:`adam_step`: ``torch.optim.Adam`` as SB3 builds it (optax), and one
   optimiser step of gradients on parameters.
@@ -43,6 +46,19 @@ def glorot_uniform_init(key, fan_in: int, fan_out: int):
     return w, jnp.zeros((fan_out,), jnp.float32)
 
 
+def uniform_init(limit: float):
+    """One layer with W uniform in ±``limit`` and b = 0: SB2's DDPG output layers,
+    ``tf.layers.dense(..., kernel_initializer=tf.random_uniform_initializer(minval=-3e-3,
+    maxval=3e-3))`` with the default zero bias (``stable_baselines/ddpg/policies.py`` lines 140-142,
+    the actor's, and 165-167, the critic's, at 259f278). One draw, the kernel's."""
+
+    def init(key, fan_in: int, fan_out: int):
+        w = jax.random.uniform(key, (fan_in, fan_out), jnp.float32, -limit, limit)
+        return w, jnp.zeros((fan_out,), jnp.float32)
+
+    return init
+
+
 def orthogonal_init(gain: float):
     """SB3's ``ortho_init`` for one layer: orthogonal weights scaled by ``gain``, zero biases."""
 
@@ -69,6 +85,31 @@ def mlp(params, x, activation=jax.nn.relu):
         x = activation(x @ w + b)
     w, b = params[-1]
     return x @ w + b
+
+
+def late_input_mlp_init(key, sizes, late_dim: int, init=torch_linear_init, last_init=None) -> list:
+    """:func:`mlp_init`'s layers (the same keys: one per layer) for :func:`late_input_mlp`: the second
+    layer, which reads the first hidden layer's activation, also reads ``late_dim`` more inputs, so
+    its fan-in is ``sizes[1] + late_dim``. ``sizes`` needs a hidden layer (at least three entries)."""
+    if len(sizes) < 3:
+        raise ValueError(f"late_input_mlp_init needs a hidden layer (sizes of at least 3 entries), got {list(sizes)}")
+    keys = jax.random.split(key, len(sizes) - 1)
+    n = len(sizes) - 1
+    fan_in = [sizes[i] + (late_dim if i == 1 else 0) for i in range(n)]
+    return [
+        (last_init if (i == n - 1 and last_init is not None) else init)(keys[i], fan_in[i], sizes[i + 1])
+        for i in range(n)
+    ]
+
+
+def late_input_mlp(params, x, late, activation=jax.nn.relu):
+    """:func:`mlp` with ``late`` joined to the first hidden layer's activation,
+    ``concat([activation(x W_0 + b_0), late])``, before the remaining layers: SB2's DDPG critic, which
+    concatenates the action after its first hidden layer (``stable_baselines/ddpg/policies.py``
+    lines 156-162 at 259f278: ``if i == 0: qf_h = tf.concat([qf_h, action], axis=-1)``)."""
+    w, b = params[0]
+    h = activation(x @ w + b)
+    return mlp(params[1:], jnp.concatenate([h, late], axis=-1), activation)
 
 
 def polyak(target, online, tau: float):
