@@ -291,8 +291,9 @@ def test_the_committed_curriculum_loads_its_own_and_its_shared_runs_in_quick_mod
     from matplotlib.figure import Figure
 
     cells, done = ab.committed_runs("curriculum")
-    assert len(done) >= 15 and all(r["train_steps"] == ab.FIGURE3_EPOCHS * ab.EPOCH for r in done.values())
+    assert len(done) == 40 and all(r["train_steps"] == ab.FIGURE3_EPOCHS * ab.EPOCH for r in done.values())
     assert {r.get("shared_from") for r in done.values()} >= {"figure3", "rotation"}
     fig, lines = ab.committed_curriculum()
     assert isinstance(fig, Figure) and "## With minus without the curriculum" in lines
+    assert any("completion rate (star)" in line and "epochs 16-50" in line for line in lines)
     assert ab.committed_curriculum(folder=tmp_path / "curriculum") == (None, [])

@@ -553,12 +553,27 @@ def committed_runs(name: str, folder=None) -> tuple[list[Cell], dict]:
     return cells, done
 
 
+#: The curriculum's numbers besides the evaluation on random polylines: the training curve once every
+#: run trains on random polylines (epochs 16-50: after the curriculum's switch, and the same epochs of
+#: a run without it), the deterministic policy's last 5 epochs, and the star (Fig. 5), the harder test.
+CURRICULUM_METRICS = [
+    ("after_rps", "reward/step, epochs 16-50 (train, random polylines)",
+     lambda r: _nanmean(np.asarray(r["epoch_reward_per_step"], dtype=np.float64)[WARMUP_EPOCHS:]), "{:.2f}"),
+    ("det_end", "reward/step, last 5 epochs (deterministic)",
+     lambda r: _nanmean(np.asarray(r["epoch_det_reward_per_step"], dtype=np.float64)[-5:]), "{:.2f}"),
+    ("star_completion", "completion rate (star)", _eval_metric("star", "completion_rate"), "{:.2f}"),
+    ("star_cte", "mean CTE after reaching the path [m] (star)", _eval_metric("star", "mean_cte"), "{:.3f}"),
+]
+
+
 def curriculum_section(cells, results: dict) -> list[str]:
     """The curriculum ablation's tables (markdown lines): each cell's deterministic evaluation on
-    random polylines, and with minus without the curriculum per algorithm, with its interval."""
-    metrics = EVAL_METRICS[:3]
+    random polylines, its training after the switch and its evaluation on the star
+    (:data:`CURRICULUM_METRICS`), and with minus without the curriculum per algorithm, with its
+    interval."""
+    metrics = EVAL_METRICS[:3] + CURRICULUM_METRICS
     pairs = [(f"{cells[i].algo.upper()}: curriculum vs none", cells[i], cells[i + 1]) for i in (0, 2)]
-    return ["## Evaluation on random polylines (deterministic)", "", cell_table(cells, results, metrics)[0], "",
+    return ["## Evaluation (deterministic) and training after the switch", "", cell_table(cells, results, metrics)[0], "",
             "## With minus without the curriculum", "", contrast_table(pairs, results, metrics), ""]
 
 
