@@ -30,6 +30,7 @@ from pathrl.analysis.path_animation import animate_episodes
 from pathrl.config import budget, mode_label
 from pathrl.control.pid import DEFAULT_GAINS
 from pathrl.experiments import path_following as pf
+from pathrl.experiments import path_following_ablations as ab
 from pathrl.experiments import saved_runs
 from pathrl.widgets import curriculum_panels as cp
 from pathrl.widgets import ppo_panels as pp
@@ -119,6 +120,31 @@ if full:
 # (its reward per step stays near or below zero, and it finishes no path; notebook 03 gives it five times the steps).
 # So here the curriculum speeds up and steadies the algorithm that learns; it does not rescue one that does not.
 # Read the spread too: with 3 seeds, a difference smaller than the band is not shown by these runs.
+#
+# So the course's second round ran the curriculum again as an ablation (`pathrl reproduce path-following --ablation
+# curriculum`): the paper's settings this time (Spinning Up's PPO and DDPG, 15 warm-up epochs of 4000 steps, then 35
+# epochs on random polylines, the field's edge a wall), 10 seeds per cell, and the difference with its 95% bootstrap
+# interval. Without the curriculum the agent trains on random polylines from the first step. The figure and tables
+# below are read from its committed runs; nothing is trained here.
+
+# %%
+cur_fig, cur_lines = ab.committed_curriculum()  # the committed runs, at their full budget in every mode
+if cur_fig is None:
+    print("no committed curriculum runs (run `pathrl reproduce path-following --ablation curriculum --jobs 2`)")
+else:
+    save_figure(cur_fig, "04_curriculum_10_seeds")
+    display(cur_fig, Markdown("\n".join(cur_lines)))
+
+# %% [markdown]
+# At the paper's budget the curriculum makes no measurable difference. With it and without it, DDPG finishes every
+# random polyline and every star of its evaluation at all 10 seeds, and PPO 97% against 99% of the random ones
+# (difference -0.02, interval [-0.05, 0.00]). On random polylines after the switch (epochs 16-50, the same epochs for
+# both), the training reward per step differs by +0.05 [-0.99, +1.08] for DDPG and -0.32 [-1.49, +0.85] for PPO:
+# every interval includes 0. The three-seed difference above came from a budget five times smaller, and had no
+# interval. Given $2 \times 10^5$ steps, both algorithms learn random polylines from scratch, so an easier first
+# task has nothing left to rescue. A curriculum pays when the hard task cannot be learned directly in the budget. Whether that is the
+# case depends on the budget and the task, and only runs with enough seeds can tell. Here, the paper's "still allows
+# the algorithms to converge" holds: the curriculum does not hurt. It does not help either.
 #
 # ## 2. The learned robot beside pure pursuit
 #
