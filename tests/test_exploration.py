@@ -633,6 +633,8 @@ def test_ablation_command_quick(tmp_path):
     assert (out / "README.md").exists() and (out / "returns.png").exists() and (out / "table.csv").exists()
     row = summary["rows"][0]
     assert row["runs"] == row["control_runs"] == 1 and row["low"] is None  # one run a side: no interval
+    assert row["coverage_difference"] == pytest.approx(row["coverage_box"] - row["control_coverage_box"])
+    assert row["coverage_low"] is None and "coverage change [95% interval]" in (out / "README.md").read_text()
     assert load_result(out, "ppo_bootstrap-s00")["timeout_as_terminal"] is False
     assert load_result(out, "ppo-s00")["timeout_as_terminal"] is True  # the control: the paper configuration
     assert load_result(out, "ppo_bootstrap-s00")["states"].dtype == np.float32

@@ -17,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
+from pathrl.analysis.path_metrics import difference_interval
 from pathrl.experiments.exploration import PAPER_COVERAGE, method_label
 from pathrl.experiments.exploration_report import (
     COVERAGE_TOLERANCE,
@@ -61,6 +62,7 @@ def _variant_row(v, pairs) -> dict:
     d, lo, hi = _interval(scores, base)
     cov_v = [table2_coverage(r) for r in runs]
     cov_c = [table2_coverage(c) for c in controls]
+    cov_d = difference_interval([c["box"] for c in cov_v], [c["box"] for c in cov_c])  # means, as Table 2's
     row = {
         "variant": v.label,
         "control": method_label(*v.control),
@@ -74,6 +76,8 @@ def _variant_row(v, pairs) -> dict:
         "control_g2": sum(bool(c["reaches_g2"]) for c in controls),
         "coverage_box": _mean([c["box"] for c in cov_v]),
         "control_coverage_box": _mean([c["box"] for c in cov_c]),
+        "coverage_difference": _finite_or_none(cov_d["mean"]), "coverage_low": _finite_or_none(cov_d["lo"]),
+        "coverage_high": _finite_or_none(cov_d["hi"]),
         "coverage_visited": _mean([c["visited"] for c in cov_v]),
         "control_coverage_visited": _mean([c["visited"] for c in cov_c]),
         "paper_coverage": PAPER_COVERAGE.get(tuple(v.control)),
@@ -81,6 +85,21 @@ def _variant_row(v, pairs) -> dict:
     }
     row["cell"] = _cell_text(row)
     return row
+
+
+def _finite_or_none(x):
+    return float(x) if x is not None and np.isfinite(x) else None
+
+
+def _coverage_change(row) -> str:
+    """The variant's coverage over the box minus its control's, in points, with its interval and
+    whether it holds."""
+    d, lo, hi = row["coverage_difference"], row["coverage_low"], row["coverage_high"]
+    if d is None:
+        return "-"
+    if lo is None:
+        return f"{d:+.1f} (no interval)"
+    return f"{d:+.1f} [{lo:+.1f}, {hi:+.1f}]" + (" **holds**" if lo > 0 or hi < 0 else "")
 
 
 def _cell_text(row) -> str:
@@ -197,13 +216,15 @@ def write_ablation(ablation, pairs, out, steps: int, n_seeds: int, command: str,
         rows.append(_variant_row(v, [p for p in pairs if p[0] is v]))
     _write_csv(out / "table.csv", rows, ["variant", "control", "runs", "control_runs", "median", "control_median",
                                          "difference", "low", "high", "settled", "g2", "control_g2", "coverage_box",
-                                         "control_coverage_box", "coverage_visited", "control_coverage_visited",
+                                         "control_coverage_box", "coverage_difference", "coverage_low",
+                                         "coverage_high", "coverage_visited", "control_coverage_visited",
                                          "paper_coverage"])
     _plot_returns(rows, out / "returns.png", f"ablation {ablation.name}: each variant beside its control")
     lines = [
         "| variant | runs | median (control) | difference of medians [95% interval] | runs at G2 (control) "
-        "| coverage over the box (control) | over the visited range (control) | Table 2 cell |",
-        "|---|---|---|---|---|---|---|---|",
+        "| coverage over the box (control) | coverage change [95% interval] | over the visited range (control) "
+        "| Table 2 cell |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         med = "-" if r["median"] is None else f"{r['median']:.1f}"
@@ -212,7 +233,7 @@ def write_ablation(ablation, pairs, out, steps: int, n_seeds: int, command: str,
             f"| {r['variant']} | {r['runs']} (control {r['control_runs']}) | {med} ({cmed}) "
             f"| {_fmt_interval(r['difference'], r['low'], r['high'])} | {r['g2']}/{r['runs']} "
             f"({r['control_g2']}/{r['control_runs']}) | {_pct(r['coverage_box'])} ({_pct(r['control_coverage_box'])}) "
-            f"| {_pct(r['coverage_visited'])} ({_pct(r['control_coverage_visited'])}) | {r['cell']} |")
+            f"| {_coverage_change(r)} | {_pct(r['coverage_visited'])} ({_pct(r['control_coverage_visited'])}) | {r['cell']} |")
     found = []
     for r in rows:
         if r["difference"] is None:
