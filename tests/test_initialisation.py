@@ -1,7 +1,8 @@
 """pathrl.rl.initialisation: SB2's ``tf.layers.dense`` initialisation on SB3 models (and where the
 fused backend takes it: SAC and DDPG; their layers in tests/test_fused_sac.py and
-tests/test_fused_ddpg.py), and the ``sac_init``, ``sac_init_fused`` and ``ddpg_sb2_nets`` ablations'
-jobs that use it."""
+tests/test_fused_ddpg.py), and the ``sac_init``, ``sac_init_fused``, ``sac_sb2_fused`` and
+``ddpg_sb2_nets`` ablations' jobs that use it; ``run_online``'s ``sac_algorithm`` (SB2's SAC v1, the
+fused SAC's ``algorithm``; its update in tests/test_fused_sac.py)."""
 
 import json
 import math
@@ -133,3 +134,48 @@ def test_ddpg_sb2_nets_variants_are_the_fused_controls_with_sb2_init():
         committed = json.loads((controls / f"{control.name}.json").read_text())["job"]["kwargs"]
         assert committed["backend"] == "fused" and control.kwargs == committed, v.key
         assert job.kwargs == {**committed, "init": "sb2"}, v.key
+
+
+def test_run_online_passes_sac_algorithm_to_fused_sac_and_refuses_it_elsewhere():
+    from pathrl.experiments.exploration import check_sac_algorithm, run_online
+
+    r = run_online("sac", False, 0, 200, backend="fused", init="sb2", sac_algorithm="sb2")  # SB2's SAC v1
+    assert r["sac_algorithm"] == "sb2" and r["init"] == "sb2" and r["backend"] == "fused"
+    init_only = run_online("sac", False, 0, 200, backend="fused", init="sb2")
+    assert "sac_algorithm" not in init_only
+    np.testing.assert_array_equal(r["states"][:100], init_only["states"][:100])  # the same warm-up
+    assert not np.array_equal(r["states"], init_only["states"])  # then SB2's update
+    with pytest.raises(ValueError, match=r"^sac_algorithm='sb2' \(SB2's SAC v1\) runs on backend='fused' only, "
+                                         r"got backend='sb3', whose SAC is SB3's \(v2\)$"):
+        run_online("sac", False, 0, 200, backend="sb3", sac_algorithm="sb2")
+    with pytest.raises(ValueError, match=r"runs on backend='fused' only, got backend='sbx'"):
+        check_sac_algorithm("sb2", "sbx", "sac")
+    with pytest.raises(ValueError, match=r"^sac_algorithm='sb2' is SAC's, got algo='ddpg'$"):
+        run_online("ddpg", False, 0, 200, backend="fused", sac_algorithm="sb2")
+    with pytest.raises(ValueError, match=r"^sac_algorithm must be one of \[None, 'sb2'\], got 'v1'$"):
+        run_online("sac", False, 0, 200, backend="fused", sac_algorithm="v1")
+    assert check_sac_algorithm(None, "sbx", "ppo") is None
+
+
+def test_sac_sb2_fused_variants_are_the_fused_controls_with_sb2s_sac_and_init():
+    from pathrl.experiments.exploration_ablations import ABLATIONS, ablation_jobs
+
+    a = ABLATIONS["sac_sb2_fused"]
+    for text in ("20.4%", "61.0%", "12.0%", "66.5%", "14.5%", "11.1%", "`sac_init_fused`", "claims"):
+        assert text in a.tests, text
+    for text in ("lines 216-219", "line 236", "lines 213 and 247", "lines 205-209", "lines 14-25", "lines 455-457"):
+        assert text in a.changes, text
+    change = {"backend": "fused", "init": "sb2", "sac_algorithm": "sb2"}
+    triples = ablation_jobs("sac_sb2_fused", [0], 1000)  # quick mode's budget
+    assert [(v.key, v.control, job.name) for v, job, _ in triples] == [
+        ("sac_sb2", ("sac", False), "sac_sb2-s00"), ("sac_es_sb2", ("sac", True), "sac_es_sb2-s00")]
+    for v, job, control in triples:
+        assert job.kwargs == {**control.kwargs, **change}, v.key
+        assert control.kwargs["algo"] == "sac" and control.kwargs["exploring_starts"] is v.control[1]
+        assert control.kwargs["timeout_as_terminal"] is True  # SB2_JOB_SETTINGS: SB2's done at the time limit
+    # against the committed fused reproduction: its SAC runs are the controls, the variants add SB2's SAC
+    controls = ROOT / "results" / "exploration-fused"
+    for v, job, control in ablation_jobs("sac_sb2_fused", [0], 100_000, [controls]):
+        committed = json.loads((controls / f"{control.name}.json").read_text())["job"]["kwargs"]
+        assert committed["backend"] == "fused" and control.kwargs == committed, v.key
+        assert job.kwargs == {**committed, "init": "sb2", "sac_algorithm": "sb2"}, v.key

@@ -201,6 +201,7 @@ def run_online(
     overrides: dict | None = None,
     backend: str | None = None,
     init: str | None = None,
+    sac_algorithm: str | None = None,
 ) -> dict:
     """One run of PPO, DDPG or SAC for ``steps`` env steps (one job of the reproduction).
 
@@ -222,6 +223,10 @@ def run_online(
     initialises the networks as SB2 did (on SB3: its ``tf.layers.dense`` init on every torch layer;
     on the fused backend, SAC or DDPG: their ``net_init``, for DDPG SB2's DDPG networks, init and
     the critic's late action input; :mod:`pathrl.rl.initialisation`); the result records it when given.
+    ``sac_algorithm="sb2"`` trains SB2's SAC (SAC v1: a state-value network and its target beside
+    the two Q networks) in place of SB3's (SAC v2, which every backend runs by default): the fused
+    SAC's ``algorithm`` (:mod:`pathrl.rl.fused.sac`), so on the fused backend and for SAC only
+    (:func:`check_sac_algorithm`); the result records it when given.
     """
     from pathrl.analysis.evaluation import evaluation_schedule
     from pathrl.rl.initialisation import check_init
@@ -243,13 +248,14 @@ def run_online(
         agent_kw["action_noise"] = gaussian_noise(noise_sigma, 1)
     backend = check_backend(backend, algo, steps, allowed=_online_backends(preset))
     check_init(init, backend, algo)
+    check_sac_algorithm(sac_algorithm, backend, algo)
     schedule = evaluation_schedule(steps // EPISODE_STEPS, n_eval, eval_spacing)
     settings = dict(algo=algo, exploring_starts=bool(exploring_starts), seed=seed, steps=steps, preset=preset,
                     timeout_as_terminal=bool(timeout_as_terminal), obs_clip=obs_clip, agent_kw=agent_kw,
                     schedule=schedule, progress=progress)
     started_at = time.time()
     if backend == FUSED:
-        trained = _train_fused(**settings, init=init)
+        trained = _train_fused(**settings, init=init, sac_algorithm=sac_algorithm)
     else:
         trained = _train_sb(**settings, backend=backend, init=init)
     seconds = trained["seconds"]
@@ -265,6 +271,7 @@ def run_online(
         "obs_clip": obs_clip,
         "overrides": overrides_record(overrides),
         **({"init": init} if init is not None else {}),
+        **({"sac_algorithm": sac_algorithm} if sac_algorithm is not None else {}),
         **({"compile_seconds": trained["compile_seconds"]} if "compile_seconds" in trained else {}),
         # PPO collects whole 128-step rollouts, so it may run a few steps past ``steps``
         **_coverage_fields(trained["states"][:steps], steps // ONLINE_VARIANTS.get(method, (0, 0, 1))[2], "training"),
@@ -275,6 +282,26 @@ def run_online(
         "started_at": started_at,
         "finished_at": time.time(),
     }
+
+
+#: :func:`run_online`'s ``sac_algorithm``: None, the backend's own SAC (SB3's SAC v2 on all three);
+#: "sb2", SB2's SAC v1 (the fused SAC's ``algorithm="sb2"``).
+SAC_ALGORITHMS = (None, "sb2")
+
+
+def check_sac_algorithm(sac_algorithm: str | None, backend: str, algo: str) -> str | None:
+    """``sac_algorithm`` if it is one of :data:`SAC_ALGORITHMS` and ``backend`` runs it for
+    ``algo`` (SB2's SAC v1: the fused backend's SAC only), else a ValueError."""
+    if sac_algorithm not in SAC_ALGORITHMS:
+        raise ValueError(f"sac_algorithm must be one of {list(SAC_ALGORITHMS)}, got {sac_algorithm!r}")
+    if sac_algorithm is None:
+        return None
+    if algo != "sac":
+        raise ValueError(f"sac_algorithm={sac_algorithm!r} is SAC's, got algo={algo!r}")
+    if backend != FUSED:
+        raise ValueError(f"sac_algorithm={sac_algorithm!r} (SB2's SAC v1) runs on backend='fused' only, got "
+                         f"backend={backend!r}, whose SAC is SB3's (v2)")
+    return sac_algorithm
 
 
 def _online_backends(preset: str) -> tuple:
@@ -306,10 +333,11 @@ def _train_sb(algo, exploring_starts, seed, steps, preset, timeout_as_terminal, 
 
 
 def _train_fused(algo, exploring_starts, seed, steps, preset, timeout_as_terminal, obs_clip, agent_kw, schedule,
-                 progress, init) -> dict:
+                 progress, init, sac_algorithm=None) -> dict:
     """:func:`run_online`'s training on the fused backend (:mod:`pathrl.rl.fused`): the same
     states, evaluations and episode returns, from one compiled loop; ``init`` ("sb2", which
-    :func:`run_online` has checked, or None) becomes the fused SAC's or DDPG's ``net_init``."""
+    :func:`run_online` has checked, or None) becomes the fused SAC's or DDPG's ``net_init``, and
+    ``sac_algorithm`` ("sb2", checked too, or None) the fused SAC's ``algorithm``."""
     from pathrl.rl import fused
     from pathrl.rl.fused.loop import train
 
@@ -317,6 +345,8 @@ def _train_fused(algo, exploring_starts, seed, steps, preset, timeout_as_termina
                        obs_clip=obs_clip, **agent_kw)
     if init is not None:  # run_online checked it (check_init): the fused SAC's or DDPG's net_init
         agent = dataclasses.replace(agent, net_init=init)
+    if sac_algorithm is not None:  # run_online checked it (check_sac_algorithm): SB2's SAC v1
+        agent = dataclasses.replace(agent, algorithm=sac_algorithm)
     t0 = time.perf_counter()
     out = train(agent, seed, steps, eval_episodes=schedule, progress=progress)
     return {"seconds": time.perf_counter() - t0, "backend": "fused", "states": out["states"],

@@ -236,6 +236,31 @@ ABLATIONS: dict[str, Ablation] = {
             source=_SB2,
         ),
         Ablation(
+            "sac_sb2_fused",
+            "SB2's whole SAC on the fused backend, its algorithm and its initialisation (`SAC(algorithm=\"sb2\", "
+            "net_init=\"sb2\")`, `pathrl.rl.fused.sac`), against the fused reproduction's SAC (SB3's SAC v2 with "
+            "PyTorch's `nn.Linear` init). SB2's SAC is SAC v1 (stable_baselines/sac/sac.py and sac/policies.py): a "
+            "state-value network V (policies.py lines 238-243) whose Polyak average V' is the only target network "
+            "(sac.py lines 205-209 and 261-273), beside Q1 and Q2 and no target Q networks; the Q target "
+            "r + (1 - done) gamma V'(s') (lines 216-219); V's target min(Q1, Q2) - alpha log pi at the policy's "
+            "sample (lines 213 and 247); the policy loss through Q1 alone (line 236); one Adam (TensorFlow 1's) for "
+            "Q1, Q2 and V together, one for the policy and one for the entropy coefficient, all three from the "
+            "step's starting parameters (lines 232-291 and 341); the Gaussian log-prob with EPS = 1e-6 added to the "
+            "std in its denominator (policies.py lines 14-25); training from num_timesteps >= learning_starts "
+            "(sac.py lines 455-457); every layer initialised as `tf.layers.dense` (Glorot-uniform kernels, zero "
+            "biases: common/tf_layers.py line 57, sac/policies.py lines 198, 201, 242, 252 and 256).",
+            "Table 2's SAC cells (20.4% and, with exploring starts, 61.0% in the paper; the fused reproduction's "
+            "SAC covers 12.0% and 66.5%, means of 22 runs; SB2's init alone moved SAC to 14.5% from 11.1% and "
+            "SAC + ES to 66.2% from 65.9% on seeds 0-10, `sac_init_fused`). Does SB2's SAC bring either cell to "
+            "the paper's, and do the paper's SAC claims (PPS beats SAC; SAC gains from exploring starts; PPS about "
+            "equal to SAC + ES) change?",
+            (Variant("sac_sb2", "SAC, SB2's SAC v1 and init (fused)", ("sac", False),
+                     {"backend": "fused", "init": "sb2", "sac_algorithm": "sb2"}),
+             Variant("sac_es_sb2", "SAC + ES, SB2's SAC v1 and init (fused)", ("sac", True),
+                     {"backend": "fused", "init": "sb2", "sac_algorithm": "sb2"})),
+            source=_SB2,
+        ),
+        Ablation(
             "ddpg_sb2_nets",
             "DDPG on the fused backend with SB2's DDPG networks (`DDPG(net_init=\"sb2\")`, "
             "`pathrl.rl.fused.ddpg`; stable_baselines/ddpg/policies.py, FeedForwardPolicy): hidden layers as "

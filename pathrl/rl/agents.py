@@ -42,7 +42,9 @@ The presets (see :data:`PRESETS`):
 
 Where SB3 cannot express SB2 exactly, the difference is written beside the value:
 - SB2's SAC learned a state-value network V beside the two Q networks (SAC v1); SB3 uses target
-  Q networks instead (SAC v2). Same sizes, same learning rate.
+  Q networks instead (SAC v2). Same sizes, same learning rate. The fused backend runs SB2's
+  (``pathrl.rl.fused.sac.SAC(algorithm="sb2")``; ``run_online(..., sac_algorithm="sb2")``, the
+  ``sac_sb2_fused`` ablation).
 - SB2 stored a time-limit end as ``done=True`` (a terminal state); SB3 stores it as a truncation
   and bootstraps through it (``infos["TimeLimit.truncated"]``), which is the correct target for
   this never-terminating env. We keep SB3's handling.

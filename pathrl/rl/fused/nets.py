@@ -13,7 +13,8 @@
   MLP with a second input joined after its first hidden layer.
 - :func:`polyak`: target <- (1 - tau) target + tau online (SB3's ``polyak_update``).
 - :func:`torch_adam` and :func:`adam_step`: ``torch.optim.Adam`` as SB3 builds it (optax), and one
-  optimiser step of gradients on parameters.
+  optimiser step of gradients on parameters; :func:`tf1_adam`: TensorFlow 1's
+  ``tf.train.AdamOptimizer``, SB2's (for the fused SAC's ``algorithm="sb2"``).
 - :class:`Buffer`: a circular replay buffer of fixed capacity, sampled uniformly with
   replacement over what it holds (SB3's ``ReplayBuffer.sample``).
 """
@@ -121,6 +122,49 @@ def torch_adam(lr: float, eps: float = 1e-8):
     """``torch.optim.Adam(lr, betas=(0.9, 0.999), eps)`` in optax: SB3's off-policy optimiser (torch's
     defaults); SB3's ``ActorCriticPolicy`` (PPO) passes ``eps=1e-5``."""
     return optax.adam(lr, b1=0.9, b2=0.999, eps=eps)
+
+
+class TF1AdamState(NamedTuple):
+    """:func:`tf1_adam`'s state: the moments ``m`` and ``v`` (pytrees like the parameters) and the
+    float32 accumulators ``beta1_power``, ``beta2_power`` (``beta^t`` of the step being taken)."""
+
+    m: object
+    v: object
+    beta1_power: jax.Array
+    beta2_power: jax.Array
+
+
+def tf1_adam(lr: float, beta1: float = 0.9, beta2: float = 0.999, eps: float = 1e-8) -> optax.GradientTransformation:
+    """TensorFlow 1's ``tf.train.AdamOptimizer(lr)`` (defaults ``beta1=0.9, beta2=0.999,
+    epsilon=1e-8``), which SB2's SAC builds its three optimisers with (``stable_baselines/sac/sac.py``
+    lines 232, 254 and 258 at 259f278), as an optax transformation for :func:`adam_step`. Its dense
+    update is ``ApplyAdamNonCuda`` (``tensorflow/core/kernels/training_ops.cc``), in float32::
+
+        alpha = lr * sqrt(1 - beta2_power) / (1 - beta1_power)
+        m += (g - m) * (1 - beta1);  v += (g * g - v) * (1 - beta2)
+        var -= m * alpha / (sqrt(v) + eps)
+
+    with ``beta1_power``, ``beta2_power`` starting at ``beta1``, ``beta2`` and multiplied by them
+    after each step (``AdamOptimizer._finish``). Equal to :func:`torch_adam` in exact arithmetic
+    but for where ``eps`` enters: here it is added to ``sqrt(v)``, not to ``sqrt(v_hat)`` =
+    ``sqrt(v / (1 - beta2^t))``, so torch's eps is this one times ``sqrt(1 - beta2^t)`` (at the first
+    step, 1e-8 here acts as torch's 3.2e-7)."""
+    f32 = jnp.float32
+    one = f32(1.0)
+    b1, b2, e = f32(beta1), f32(beta2), f32(eps)
+
+    def init(params):
+        zeros = jax.tree.map(jnp.zeros_like, params)
+        return TF1AdamState(zeros, jax.tree.map(jnp.zeros_like, params), b1, b2)
+
+    def update(grads, state, params=None):
+        alpha = f32(lr) * jnp.sqrt(one - state.beta2_power) / (one - state.beta1_power)
+        m = jax.tree.map(lambda m, g: m + (g - m) * (one - b1), state.m, grads)
+        v = jax.tree.map(lambda v, g: v + (g * g - v) * (one - b2), state.v, grads)
+        updates = jax.tree.map(lambda m, v: -((m * alpha) / (jnp.sqrt(v) + e)), m, v)
+        return updates, TF1AdamState(m, v, state.beta1_power * b1, state.beta2_power * b2)
+
+    return optax.GradientTransformation(init, update)
 
 
 def adam_step(opt, grads, state, params):

@@ -46,6 +46,57 @@ Differences from SB3:
   default, so a seed draws the same key per layer under both; only what is drawn from it differs.
 - Fixed to one env, ``train_freq=1``, ``gradient_steps=1``, ``target_update_interval=1``, no gSDE,
   no action noise, no n-step returns (:meth:`SAC.from_preset` refuses other values).
+
+``algorithm="sb2"``: **SB2's** SAC instead, "SAC v1" (the first of the two papers above, with the
+second's automatic temperature), which the PPS paper ran. Read from
+``stable_baselines/sac/sac.py`` and ``sac/policies.py`` at 259f278 (github:hill-a/stable-baselines):
+
+- Networks (``policies.py`` ``FeedForwardPolicy.make_critics``, lines 227-261): a state-value
+  network V(s), an MLP of the same ``layers`` with ReLU and a linear output (lines 238-243), beside
+  Q1 and Q2 on ``concat(obs, action)`` (lines 245-256); a second call on the policy's sample gives
+  ``qf1_pi, qf2_pi`` with the same weights (``sac.py`` lines 171-175). The target network holds V'
+  only (``target_policy.make_critics(next_obs, create_qf=False, create_vf=True)``, lines 205-209),
+  a copy of V at the start (``target_init_op``, lines 270-273 and 312); there are no target Q
+  networks. V's layers take ``net_init`` as the others do.
+- Losses (``sac.py`` lines 211-250), on one batch and one Gaussian draw ``policy_out, logp_pi``:
+  ``q_backup = stop_gradient(r + (1 - done) gamma V'(s'))`` (216-219);
+  ``qf_j_loss = 0.5 mean((q_backup - Q_j(s, a))^2)`` (223-224);
+  ``ent_coef_loss = -mean(log_ent_coef * stop_gradient(logp_pi + target_entropy))`` (230-231);
+  ``policy_loss = mean(ent_coef logp_pi - qf1_pi)``, through **Q1 alone**, not the min (236, 242);
+  ``v_backup = stop_gradient(min(qf1_pi, qf2_pi) - ent_coef logp_pi)`` (213, 247);
+  ``value_loss = 0.5 mean((V(s) - v_backup)^2)`` (248); ``values_losses = qf1_loss + qf2_loss +
+  value_loss`` (250).
+- Updates: three ``tf.train.AdamOptimizer`` at the one learning rate (lines 232, 254, 258; TF1's
+  Adam, :func:`~pathrl.rl.fused.nets.tf1_adam`, whose eps is added to ``sqrt(v)``, not to
+  ``sqrt(v_hat)``): the policy's on ``model/pi`` (255), one on Q1, Q2 and V together
+  (``model/values_fn``, 259 and 278), one on ``log_ent_coef`` (289). They run in one ``sess.run``
+  (line 341), ordered by ``tf.control_dependencies`` (policy, then values, then the entropy
+  coefficient: lines 277-291); every loss and gradient in it reads the tensors that run computes
+  once, before any update (the forward pass feeds the policy's gradient, which precedes its
+  update), so all three steps use the step's starting parameters, and ``ent_coef`` is
+  ``exp(log_ent_coef)`` before its update (line 198). Here: the three gradients at the starting
+  parameters, then the three Adam steps.
+- Target: ``V' <- (1 - tau) V' + tau V`` (lines 265-268) after each training step, with the
+  updated V (``learn``, lines 463-467: ``(step + grad_step) % target_update_interval == 0``, every
+  step at ``target_update_interval=1``). At 259f278 the op zips the variables of
+  ``target/values_fn`` (V' alone) with those of ``model/values_fn`` (V's first, as created, then
+  Q1's and Q2's: lines 238-256), so it pairs each layer of V' with V's.
+- The squashed Gaussian (``policies.py``): ``u = mu + noise * std`` (216) with log-std clipped to
+  [``LOG_STD_MIN``, ``LOG_STD_MAX``] = [-20, 2] (10-11, 212); ``gaussian_likelihood`` with ``EPS =
+  1e-6`` in the denominator, ``-0.5 sum(((u - mu) / (std + EPS))^2 + 2 log_std + log(2 pi))``
+  (8, 14-25), where SB3 divides by ``std`` itself; ``logp_pi -= sum(log(1 - tanh(u)^2 + EPS))``
+  (63). The deterministic action is ``tanh(mu)`` (57), as SB3's.
+- Training starts once ``num_timesteps >= learning_starts`` and the buffer holds a batch (``learn``,
+  lines 455-457), one step earlier than SB3 (``> learning_starts``); the warm-up actions are uniform
+  while ``num_timesteps < learning_starts`` (394-398), as SB3's.
+
+The keys are split as for ``algorithm="sb3"``, so the actor's and the Q networks' initial weights,
+the env's resets and the warm-up actions of a seed are those of ``algorithm="sb3"`` (at the same
+``net_init``); V's key is folded from the seed's key. One Gaussian draw per step is used (SB2 has no
+next action); the batch is drawn as for ``"sb3"``. ``tests/test_fused_sac.py`` checks the losses
+against a numpy transcription of SB2's formulas and three steps against a plain-JAX one. What stays
+different from SB2 is what the list above says for SB3: the random numbers (JAX's, not TF's, numpy's
+and Python's ``random``) and the arithmetic (XLA's float32, a float32 env).
 """
 
 from __future__ import annotations
@@ -68,6 +119,7 @@ from pathrl.rl.fused.nets import (
     mlp,
     mlp_init,
     polyak,
+    tf1_adam,
     torch_adam,
     torch_linear_init,
 )
@@ -79,6 +131,11 @@ SQUASH_EPS = 1e-6
 #: The layer initialisation of each ``net_init`` (the keys of :data:`pathrl.rl.initialisation.INITS`):
 #: None, torch's ``nn.Linear`` default (SB3's); "sb2", ``tf.layers.dense``'s (SB2's).
 LAYER_INITS = {None: torch_linear_init, "sb2": glorot_uniform_init}
+#: The update of each ``algorithm``: "sb3", SB3's SAC (SAC v2: twin Q networks and their targets);
+#: "sb2", SB2's (SAC v1: a state-value network V and its target beside twin Q networks).
+SAC_ALGORITHMS = ("sb3", "sb2")
+#: What V's initialisation key is folded from the seed's key with (``algorithm="sb2"``).
+VALUE_KEY = 0x5AC1
 
 
 class Actor(NamedTuple):
@@ -90,13 +147,15 @@ class Actor(NamedTuple):
 class Carry(NamedTuple):
     actor: Actor
     critics: list  # Q1 and Q2 as one MLP whose parameters have a leading axis of 2
-    targets: list  # their Polyak averages
+    targets: list | None  # their Polyak averages ("sb3"); None for "sb2", which has no target Qs
     log_alpha: jax.Array  # log of the entropy coefficient (SB3's log_ent_coef), shape ()
-    opt: tuple  # Adam states of (actor, critics, log_alpha)
+    opt: tuple  # Adam states of (actor, critics, log_alpha); for "sb2" (actor, (critics, value), log_alpha)
     buffer: Buffer
     env: fenv.EnvState
     t: jax.Array  # SB3's num_timesteps: env steps taken so far (int32)
     key: jax.Array
+    value: list | None = None  # "sb2": the state-value network V (an MLP, output shape (1,))
+    value_target: list | None = None  # "sb2": V', V's Polyak average
 
 
 def actor_params(actor: Actor, obs):
@@ -118,6 +177,69 @@ def squashed_sample(actor: Actor, obs, noise):
     return a, gauss.sum(-1) - jnp.log(1 - a**2 + SQUASH_EPS).sum(-1)
 
 
+def sb2_squashed_sample(actor: Actor, obs, noise):
+    """SB2's ``make_actor`` sample and log-prob (``stable_baselines/sac/policies.py`` at 259f278):
+    ``u = mu + noise * std`` (line 216), ``gaussian_likelihood(u, mu, log_std)`` with ``EPS`` added
+    to ``std`` in the denominator (lines 14-25), then ``apply_squashing_func``'s ``tanh`` and
+    ``- sum(log(1 - tanh(u)^2 + EPS))`` (lines 57-63)."""
+    mean, log_std = actor_params(actor, obs)
+    std = jnp.exp(log_std)
+    u = mean + noise * std
+    pre_sum = -0.5 * (((u - mean) / (jnp.exp(log_std) + SQUASH_EPS)) ** 2 + 2 * log_std + math.log(2 * math.pi))
+    a = jnp.tanh(u)
+    return a, pre_sum.sum(-1) - jnp.log(1 - a**2 + SQUASH_EPS).sum(-1)
+
+
+def state_value(value, obs):
+    """SB2's V(s) (``policies.py`` lines 240-242: ``mlp(obs, layers)`` then ``dense(1)``), shape (B,)."""
+    return mlp(value, obs)[..., 0]
+
+
+def sb2_policy_loss(actor: Actor, critics, obs, noise, ent_coef):
+    """``policy_kl_loss = mean(ent_coef * logp_pi - qf1_pi)`` (``sac.py`` line 236): Q1 alone.
+    Returns the loss and ``(policy_out, logp_pi)``, the draw the other losses share."""
+    a, logp = sb2_squashed_sample(actor, obs, noise)
+    return (ent_coef * logp - q_values(critics, obs, a)[0]).mean(), (a, logp)
+
+
+def sb2_backups(critics, value_target, obs, policy_out, logp_pi, reward, next_obs, done, ent_coef, gamma):
+    """SB2's regression targets (``sac.py``), both under ``stop_gradient``: ``q_backup = r + (1 -
+    done) gamma V'(s')`` (lines 216-219) and ``v_backup = min(qf1_pi, qf2_pi) - ent_coef logp_pi``
+    (lines 213 and 247)."""
+    q_backup = reward + (1 - done) * gamma * state_value(value_target, next_obs)
+    v_backup = q_values(critics, obs, policy_out).min(0) - ent_coef * logp_pi
+    return jax.lax.stop_gradient(q_backup), jax.lax.stop_gradient(v_backup)
+
+
+def sb2_values_loss(critics_value, obs, action, q_backup, v_backup):
+    """``values_losses = qf1_loss + qf2_loss + value_loss`` (``sac.py`` lines 223-224, 248, 250),
+    of ``(critics, value)``; returns it and ``(qf1_loss, qf2_loss, value_loss)``."""
+    critics, value = critics_value
+    qf_loss = 0.5 * ((q_backup - q_values(critics, obs, action)) ** 2).mean(axis=1)
+    value_loss = 0.5 * ((state_value(value, obs) - v_backup) ** 2).mean()
+    return qf_loss[0] + qf_loss[1] + value_loss, (qf_loss[0], qf_loss[1], value_loss)
+
+
+def sb2_ent_coef_loss(log_alpha, logp_pi, target_entropy):
+    """``-mean(log_ent_coef * stop_gradient(logp_pi + target_entropy))`` (``sac.py`` lines 230-231)."""
+    return -(log_alpha * jax.lax.stop_gradient(logp_pi + target_entropy)).mean()
+
+
+def sb2_losses(c: Carry, batch, noise, gamma: float, target_entropy: float) -> dict:
+    """The losses of one SB2 training step at ``c``'s parameters, as ``_train_step`` reports them
+    (``policy_loss, qf1_loss, qf2_loss, value_loss``, ``ent_coef_loss``; ``sac.py`` lines 282-291),
+    and the backups."""
+    obs, action, reward, next_obs, done = batch
+    ent_coef = jnp.exp(c.log_alpha)
+    policy_loss, (policy_out, logp_pi) = sb2_policy_loss(c.actor, c.critics, obs, noise, ent_coef)
+    q_backup, v_backup = sb2_backups(c.critics, c.value_target, obs, policy_out, logp_pi, reward, next_obs, done,
+                                     ent_coef, gamma)
+    _, (qf1, qf2, vf) = sb2_values_loss((c.critics, c.value), obs, action, q_backup, v_backup)
+    return {"policy_loss": policy_loss, "qf1_loss": qf1, "qf2_loss": qf2, "value_loss": vf,
+            "ent_coef_loss": sb2_ent_coef_loss(c.log_alpha, logp_pi, target_entropy), "q_backup": q_backup,
+            "v_backup": v_backup, "logp_pi": logp_pi}
+
+
 def q_values(critics, obs, action):
     """``ContinuousCritic.forward``: each Q on ``concat(obs, action)``, stacked, shape (n_critics, B)."""
     x = jnp.concatenate([obs, action], axis=-1)
@@ -132,7 +254,8 @@ def soft_target(targets, next_obs, next_action, next_log_prob, reward, done, ent
 
 @dataclass(frozen=True)
 class SAC:
-    """SB3's SAC at the SB2 preset (``PRESETS["sb2"]["sac"]`` of :mod:`pathrl.rl.agents`)."""
+    """SB3's SAC at the SB2 preset (``PRESETS["sb2"]["sac"]`` of :mod:`pathrl.rl.agents`); with
+    ``algorithm="sb2"``, SB2's SAC v1 at the same settings (module docstring)."""
 
     exploring_starts: bool = False  # Table 1's exploring starts (a start state uniform over the box)
     timeout_as_terminal: bool = False  # SB2's done=1 at the time limit (agents.TimeoutAsTerminal)
@@ -147,16 +270,21 @@ class SAC:
     target_entropy: float = -float(fenv.ACT_DIM)  # preset: target_entropy="auto" = -dim(A) (SB2 sac.py)
     net_arch: tuple = (64, 64)  # preset: policy_kwargs net_arch=[64, 64], ReLU (SB2 sac/policies.py)
     net_init: str | None = None  # None: torch's nn.Linear init (SB3's); "sb2": tf.layers.dense's (SB2's)
+    algorithm: str = "sb3"  # "sb3": SB3's SAC (v2, target Qs); "sb2": SB2's (v1, V and V'; module docstring)
     name = "sac"
 
     def __post_init__(self):
         if self.net_init not in LAYER_INITS:
             raise ValueError(f"net_init must be one of {list(LAYER_INITS)}, got {self.net_init!r}")
+        if self.algorithm not in SAC_ALGORITHMS:
+            raise ValueError(f"algorithm must be one of {list(SAC_ALGORITHMS)}, got {self.algorithm!r}")
 
     def _opt(self):
-        return torch_adam(self.learning_rate)
+        """SB3's ``torch.optim.Adam``; for "sb2" TF1's ``tf.train.AdamOptimizer`` (SB2's)."""
+        return tf1_adam(self.learning_rate) if self.algorithm == "sb2" else torch_adam(self.learning_rate)
 
     def init(self, key) -> Carry:
+        seed_key = key
         k_lat, k_mu, k_std, k_q1, k_q2, k_env, key = jax.random.split(key, 7)
         hid, layer = self.net_arch[-1], LAYER_INITS[self.net_init]
         actor = Actor(mlp_init(k_lat, (fenv.OBS_DIM, *self.net_arch), layer), layer(k_mu, hid, fenv.ACT_DIM),
@@ -165,9 +293,38 @@ class SAC:
         critics = jax.vmap(lambda k: mlp_init(k, sizes, layer))(jnp.stack([k_q1, k_q2]))  # one init each
         log_alpha = jnp.log(jnp.asarray(self.ent_coef, jnp.float32))
         opt = self._opt()
+        rest = (buffer_init(self.buffer_size, fenv.OBS_DIM, fenv.ACT_DIM), fenv.reset(k_env, self.exploring_starts),
+                jnp.zeros((), jnp.int32), key)
+        if self.algorithm == "sb2":  # V and its target V' = V (target_init_op); no target Qs
+            value = mlp_init(jax.random.fold_in(seed_key, VALUE_KEY), (fenv.OBS_DIM, *self.net_arch, 1), layer)
+            return Carry(actor, critics, None, log_alpha,
+                         (opt.init(actor), opt.init((critics, value)), opt.init(log_alpha)), *rest,
+                         value=value, value_target=value)
         return Carry(actor, critics, critics, log_alpha, (opt.init(actor), opt.init(critics), opt.init(log_alpha)),
-                     buffer_init(self.buffer_size, fenv.OBS_DIM, fenv.ACT_DIM),
-                     fenv.reset(k_env, self.exploring_starts), jnp.zeros((), jnp.int32), key)
+                     *rest)
+
+    def sb2_train_step(self, c: Carry, batch, noise) -> Carry:
+        """One training step of SB2's SAC (``_train_step`` then the target update; module
+        docstring): the policy's, the values' and the entropy coefficient's gradients at ``c``'s
+        parameters, their three Adam steps, then V' towards the updated V."""
+        obs, action, reward, next_obs, done = batch
+        opt = self._opt()
+        opt_actor, opt_values, opt_alpha = c.opt
+        ent_coef = jnp.exp(c.log_alpha)  # sac.py line 198, read before this step's updates
+        grad_actor, (policy_out, logp_pi) = jax.grad(sb2_policy_loss, has_aux=True)(c.actor, c.critics, obs, noise,
+                                                                                    ent_coef)
+        q_backup, v_backup = sb2_backups(c.critics, c.value_target, obs, policy_out, logp_pi, reward, next_obs, done,
+                                         ent_coef, self.gamma)
+        grad_values, _ = jax.grad(sb2_values_loss, has_aux=True)((c.critics, c.value), obs, action, q_backup, v_backup)
+        actor, opt_actor = adam_step(opt, grad_actor, opt_actor, c.actor)
+        (critics, value), opt_values = adam_step(opt, grad_values, opt_values, (c.critics, c.value))
+        log_alpha = c.log_alpha
+        if self.learn_ent_coef:
+            grad = jax.grad(sb2_ent_coef_loss)(log_alpha, logp_pi, self.target_entropy)
+            log_alpha, opt_alpha = adam_step(opt, grad, opt_alpha, log_alpha)
+        value_target = polyak(c.value_target, value, self.tau)  # sac.py lines 265-268, learn line 467
+        return c._replace(actor=actor, critics=critics, value=value, value_target=value_target, log_alpha=log_alpha,
+                          opt=(opt_actor, opt_values, opt_alpha))
 
     def train_step(self, c: Carry, batch, noise, next_noise) -> Carry:
         """One gradient step of ``SAC.train``, in its order, on ``batch`` (``buffer_sample``) with
@@ -206,9 +363,19 @@ class SAC:
         # batch is drawn outside the cond, which then carries the networks only, not the buffer.
         batch = buffer_sample(c.buffer, k_batch, self.batch_size)
         noise = jax.random.normal(k_noise, (2, self.batch_size, fenv.ACT_DIM))
-        learner = jax.lax.cond(c.t > self.learning_starts,
-                               lambda n: self.train_step(n, batch, noise[0], noise[1]), lambda n: n,
-                               c._replace(buffer=None, env=None, key=None))
+        if self.algorithm == "sb2":
+            # SB2's learn() (sac.py lines 455-457): once num_timesteps >= learning_starts and the
+            # buffer holds a batch; one Gaussian draw (no next action)
+            due = (c.t >= self.learning_starts) & (c.buffer.size >= self.batch_size)
+
+            def train(n):
+                return self.sb2_train_step(n, batch, noise[0])
+        else:
+            due = c.t > self.learning_starts
+
+            def train(n):
+                return self.train_step(n, batch, noise[0], noise[1])
+        learner = jax.lax.cond(due, train, lambda n: n, c._replace(buffer=None, env=None, key=None))
         c = learner._replace(buffer=c.buffer, env=c.env, key=key)
         obs = c.env.xv
         uniform = jax.random.uniform(k_rand, (fenv.ACT_DIM,), jnp.float32, -1.0, 1.0)  # action_space.sample()
