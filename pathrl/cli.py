@@ -175,11 +175,11 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--ablation", default=None,
                    choices=["exit_trap", "backend_check", "figure3", "rotation", "curriculum", "ppo_update",
                             "pps_budget", "ddpg_obs_clip", "timeout_terminal", "net_size", "batch_size", "pps_horizon30",
-                            "sac_init", "sac_init_fused", "sac_sb2_fused", "ddpg_sb2_nets", "pps_ft_bootstrap",
+                            "sac_init", "sac_init_fused", "sac_sb2_fused", "ddpg_sb2_nets", "ddpg_sb2_noise", "pps_ft_bootstrap",
                             "pps_ft_long"],
                    help="run one named ablation into <results>/<experiment>/ablations/NAME (path-following: exit_trap, "
                         "backend_check, figure3, rotation, curriculum, ppo_update; exploration: pps_budget, ddpg_obs_clip, timeout_terminal, "
-                        "net_size, batch_size, pps_horizon30, sac_init, sac_init_fused, sac_sb2_fused, ddpg_sb2_nets, "
+                        "net_size, batch_size, pps_horizon30, sac_init, sac_init_fused, sac_sb2_fused, ddpg_sb2_nets, ddpg_sb2_noise, "
                         "pps_ft_bootstrap, pps_ft_long, "
                         "5 seeds by default)")
     r.add_argument("--first-seed", type=_index, default=0, metavar="K",

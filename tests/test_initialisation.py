@@ -179,3 +179,16 @@ def test_sac_sb2_fused_variants_are_the_fused_controls_with_sb2s_sac_and_init():
         committed = json.loads((controls / f"{control.name}.json").read_text())["job"]["kwargs"]
         assert committed["backend"] == "fused" and control.kwargs == committed, v.key
         assert job.kwargs == {**committed, "init": "sb2", "sac_algorithm": "sb2"}, v.key
+
+
+def test_ddpg_sb2_noise_variants_add_the_stated_noise_to_sb2s_networks():
+    """SB2's DDPG networks never leave (0, 0) without noise; ``ddpg_sb2_noise`` gives them Gaussian
+    noise of the stated sigma on top of the fused controls, and says that sigma is not the paper's."""
+    from pathrl.experiments.exploration_ablations import ABLATIONS, SB2_NETS_NOISE_SIGMA, ablation_jobs
+
+    a = ABLATIONS["ddpg_sb2_noise"]
+    assert "not the paper's setting" in a.changes and "15.5%" in a.tests
+    triples = ablation_jobs("ddpg_sb2_noise", [0], 1000)
+    assert [v.control for v, _, _ in triples] == [("ddpg", False), ("ddpg", True)]
+    for _, job, control in triples:
+        assert job.kwargs == {**control.kwargs, "backend": "fused", "init": "sb2", "noise_sigma": SB2_NETS_NOISE_SIGMA}

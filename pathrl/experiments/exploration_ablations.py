@@ -38,6 +38,9 @@ from pathrl.experiments.exploration import (
 from pathrl.experiments.runner import Job, load_result, run_jobs
 from pathrl.resources import relative_to_cwd
 
+#: The action noise of ``ddpg_sb2_noise``: Spinning Up's ``act_noise`` default (``spinup/algos/pytorch/ddpg/
+#: ddpg.py``, ``ddpg()``), one guess at the noise the paper's DDPG must have had; the paper gives none.
+SB2_NETS_NOISE_SIGMA = 0.1
 #: The discount of the SB2 SAC settings, for the Monte-Carlo return the critic is compared with.
 GAMMA = 0.99
 #: The seeds on which the PPS budget of 3e5 gradient steps was chosen (the ``pps_budget`` sweep of
@@ -279,6 +282,22 @@ ABLATIONS: dict[str, Ablation] = {
             (Variant("ddpg_sb2nets", "DDPG, SB2's networks (fused)", ("ddpg", False), {"backend": "fused", "init": "sb2"}),
              Variant("ddpg_es_sb2nets", "DDPG + ES, SB2's networks (fused)", ("ddpg", True),
                      {"backend": "fused", "init": "sb2"})),
+            source=_SB2,
+        ),
+        Ablation(
+            "ddpg_sb2_noise",
+            "DDPG with SB2's DDPG networks (as `ddpg_sb2_nets`) and Gaussian action noise of sigma "
+            f"{SB2_NETS_NOISE_SIGMA:g}, clipped to the action bounds (`noise_sigma`; Spinning Up's `act_noise` "
+            "default), against the fused reproduction's DDPG (SB3's networks, no noise: SB2's default "
+            "`action_noise=None`, stable_baselines/ddpg/ddpg.py line 201). Without noise SB2's networks never leave "
+            "(0, 0) (`ddpg_sb2_nets`: 0.0% coverage at 11 seeds), so the paper's DDPG, which covered 15.5%, must have "
+            "moved somehow. The paper gives no noise; this sigma is one guess, not the paper's setting.",
+            "Table 2's DDPG cells (15.5% and 59.0% in the paper; the fused reproduction's 16.2% and 64.8%) and Figure "
+            "3's DDPG claims: do SB2's networks with some noise give the paper's cells?",
+            (Variant("ddpg_sb2nets_noise", f"DDPG, SB2's networks, noise {SB2_NETS_NOISE_SIGMA:g} (fused)",
+                     ("ddpg", False), {"backend": "fused", "init": "sb2", "noise_sigma": SB2_NETS_NOISE_SIGMA}),
+             Variant("ddpg_es_sb2nets_noise", f"DDPG + ES, SB2's networks, noise {SB2_NETS_NOISE_SIGMA:g} (fused)",
+                     ("ddpg", True), {"backend": "fused", "init": "sb2", "noise_sigma": SB2_NETS_NOISE_SIGMA})),
             source=_SB2,
         ),
     )
