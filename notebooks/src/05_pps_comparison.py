@@ -259,7 +259,9 @@ else:
 #
 # The ablation `pps_ft_bootstrap` puts the two findings together in one PPS variant, on seeds 11-21 that chose neither: $3 \times 10^5$
 # offline gradient steps on the tree, then $10^5$ online steps of fine-tuning that bootstrap at the time limit. It is compared with
-# PPS, with the online methods, and with online SAC bootstrapped for $2 \times 10^5$ steps, the same env interaction (the last summary).
+# PPS, with the online methods, and with online SAC bootstrapped for $2 \times 10^5$ steps, the same env interaction (the second
+# last summary). Its training returns were still rising at the end, so `pps_ft_long` triples the fine-tuning ($3 \times 10^5$ online
+# steps) against online SAC bootstrapped for the same $4 \times 10^5$ env steps (the last summary).
 
 # %%
 from pathrl.analysis import pps_budget
@@ -271,6 +273,7 @@ if sweep.figure is not None:
     display(sweep.figure)
 print(exploration_runs.ablation_summary("timeout_terminal"))
 print(exploration_runs.ablation_summary("pps_ft_bootstrap"))
+print(exploration_runs.ablation_summary("pps_ft_long"))
 
 # %% [markdown]
 # Our two extensions of PPS are in `pathrl reproduce exploration --extensions`: "PPS, SB3 nets" trains
@@ -316,8 +319,9 @@ fig
 # critic's $Q(s_0)$ settles scores no better than SAC (its median lead is -8.7, interval [-24.7, +4.1]), since the critic settles while
 # its policy is still wrong. Nothing in a fixed dataset
 # tells the critic where it is wrong. What does is letting the policy act. PPS with that budget, then online fine-tuning that bootstraps at the time limit, reaches $G_2$ in every
-# held-out run and beats online SAC given the same env interaction, by an interval that excludes 0 (section 6's last summary),
-# though its median stays below 105. Exploration decides which goal the data show the learner; the learner still has to learn
+# held-out run and beats online SAC given the same env interaction, by an interval that excludes 0 (section 6's last two summaries).
+# With three times the fine-tuning its median is 104.3, above the paper's best (SAC + ES, 99.7) but still 11 below the optimum
+# of 115, and its training returns have levelled off: more of the same will not close that gap. Exploration decides which goal the data show the learner; the learner still has to learn
 # from them, and it learns best from data it collects itself.
 #
 # ## Exercises
