@@ -599,6 +599,8 @@ def committed_figure3(folder=None) -> tuple:
 
 def plot_cells(rows: list[dict], keys, path, title: str) -> None:
     """Each cell's mean and 95% interval for each metric in ``keys`` (``(key, label)``)."""
+    import textwrap
+
     import matplotlib.pyplot as plt
 
     if not rows:
@@ -612,7 +614,7 @@ def plot_cells(rows: list[dict], keys, path, title: str) -> None:
         err = np.vstack([np.where(np.isfinite(lo), m - lo, 0), np.where(np.isfinite(hi), hi - m, 0)])
         ax.errorbar(m, y, xerr=err, fmt="o", capsize=3)
         ax.set_yticks(y, [f"{r['configuration']} (n={r[key]['n']})" for r in rows] if ax is axes[0][0] else [])
-        ax.set_xlabel(label)
+        ax.set_xlabel(textwrap.fill(label, 34))  # two lines rather than overlapping its neighbour's
         ax.grid(alpha=0.3)
         if key.startswith("warmup") or key.startswith("det"):
             ax.axvline(np.pi + 10, color="k", ls="--", lw=1)
