@@ -190,6 +190,10 @@ def test_quick_ablation_through_the_library_resumes(tmp_path):
     mtimes = {p.name: p.stat().st_mtime_ns for p in tmp_path.glob("*.json")}
     ab.reproduce("exit_trap", quick=True, out=tmp_path, cells=cells)
     assert mtimes == {p.name: p.stat().st_mtime_ns for p in tmp_path.glob("*.json")}
+    # a report rewritten from the finished runs keeps the command and wall time of the run that made them
+    first = (tmp_path / "README.md").read_text().splitlines()[:5]
+    ab.reproduce("exit_trap", quick=True, out=tmp_path, cells=cells, report_only=True)
+    assert (tmp_path / "README.md").read_text().splitlines()[:5] == first and "--report-only" not in first[2]
 
 
 def test_the_committed_figure3_runs_load_at_their_full_budget_in_quick_mode(tmp_path):

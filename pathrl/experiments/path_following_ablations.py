@@ -784,6 +784,25 @@ def reproduce(name: str, seeds=None, jobs: int = 1, quick=None, out=None, cells=
         args += [a for flag, v in (("--seeds", seeds), ("--jobs", jobs if jobs != 1 else None)) if v is not None
                  for a in (flag, str(v))]
         args += (["--quick"] if quick else []) + (["--out", str(out)] if out is not None else [])
-        text = report(name, results, target, " ".join(shlex.quote(a) for a in args), time.perf_counter() - t0)
+        command, wall = " ".join(shlex.quote(a) for a in args), time.perf_counter() - t0
+        if report_only:  # keep the command and wall time of the run that made the runs, if its README says them
+            command, wall = _last_run(target / "README.md") or (command, wall)
+        text = report(name, results, target, command, wall)
     print(text)
     return results
+
+
+def _last_run(readme: Path) -> tuple[str, float] | None:
+    """The command and wall time that ``readme`` records for a run that trained (not a
+    ``--report-only`` one), or None: a report rewritten from the committed runs keeps them."""
+    import re
+
+    try:
+        text = readme.read_text()
+    except OSError:
+        return None
+    command = re.search(r"^Command: `(.*)`$", text, re.MULTILINE)
+    wall = re.search(r"wall time of this invocation (\d+) s", text)
+    if command is None or wall is None or "--report-only" in command.group(1):
+        return None
+    return command.group(1), float(wall.group(1))
