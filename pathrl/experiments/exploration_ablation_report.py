@@ -95,11 +95,7 @@ def _coverage_change(row) -> str:
     """The variant's coverage over the box minus its control's, in points, with its interval and
     whether it holds."""
     d, lo, hi = row["coverage_difference"], row["coverage_low"], row["coverage_high"]
-    if d is None:
-        return "-"
-    if lo is None:
-        return f"{d:+.1f} (no interval)"
-    return f"{d:+.1f} [{lo:+.1f}, {hi:+.1f}]" + (" **holds**" if lo > 0 or hi < 0 else "")
+    return _fmt_interval(d, lo, hi) + (" **holds**" if lo is not None and (lo > 0 or hi < 0) else "")
 
 
 def _cell_text(row) -> str:

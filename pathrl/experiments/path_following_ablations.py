@@ -79,7 +79,6 @@ POLICY_KWARGS = ("log_std_init", "ortho_init")  # SB3 takes these in policy_kwar
 LOW_NOISE_LOG_STD = -1.6
 
 
-
 def _setting(key: str, value) -> str:
     """``Cell.agent``'s pair as a label reads it: "lambda 0.95", "orthogonal init on"."""
     return f"{AGENT_OVERRIDES[key][1]} {('on' if value else 'off') if isinstance(value, bool) else f'{value:g}'}"
@@ -264,7 +263,7 @@ def ablation_cells(name: str) -> list[Cell]:
     after it."""
     cells = ABLATIONS[name]["cells"]()
     if name not in ("exit_trap", "backend_check", "ppo_update"):
-        cells = [Cell(**{**c.__dict__, "epochs": budget(c.epochs, WARMUP_EPOCHS + 5)}) for c in cells]
+        cells = [dataclasses.replace(c, epochs=budget(c.epochs, WARMUP_EPOCHS + 5)) for c in cells]
     return cells
 
 
@@ -338,8 +337,13 @@ def shared_runs(name: str, jobs: list[Job], out) -> dict:
 # ---------------------------------------------------------------- per-run numbers
 
 
+def _curve(r: dict, key: str) -> np.ndarray:
+    """A run's per-epoch array ``key`` as float64."""
+    return np.asarray(r[key], dtype=np.float64)
+
+
 def _warm(r: dict, key: str) -> np.ndarray:
-    return np.asarray(r[key], dtype=np.float64)[:WARMUP_EPOCHS]
+    return _curve(r, key)[:WARMUP_EPOCHS]
 
 
 def _nanmean(x) -> float:
@@ -352,8 +356,8 @@ def _episode_weighted(r: dict, key: str, epochs=slice(0, WARMUP_EPOCHS)) -> floa
     means weighted by their numbers of episodes)."""
     if f"epoch_{key}" not in r:  # a classical tracker: no training episodes
         return np.nan
-    v = np.asarray(r[f"epoch_{key}"], dtype=np.float64)[epochs]
-    n = np.asarray(r["epoch_n_episodes"], dtype=np.float64)[epochs]
+    v = _curve(r, f"epoch_{key}")[epochs]
+    n = _curve(r, "epoch_n_episodes")[epochs]
     ok = np.isfinite(v) & (n > 0)
     return float((v[ok] * n[ok]).sum() / n[ok].sum()) if ok.any() else np.nan
 
@@ -502,7 +506,7 @@ def _curves(cells, results: dict, key: str) -> dict:
         runs = _runs(c, results)
         if runs:
             n = min(len(r[key]) for r in runs)
-            out[c.label] = np.stack([np.asarray(r[key], dtype=np.float64)[:n] for r in runs])
+            out[c.label] = np.stack([_curve(r, key)[:n] for r in runs])
     return out
 
 
@@ -558,9 +562,9 @@ def committed_runs(name: str, folder=None) -> tuple[list[Cell], dict]:
 #: a run without it), the deterministic policy's last 5 epochs, and the star (Fig. 5), the harder test.
 CURRICULUM_METRICS = [
     ("after_rps", "reward/step, epochs 16-50 (train, random polylines)",
-     lambda r: _nanmean(np.asarray(r["epoch_reward_per_step"], dtype=np.float64)[WARMUP_EPOCHS:]), "{:.2f}"),
+     lambda r: _nanmean(_curve(r, "epoch_reward_per_step")[WARMUP_EPOCHS:]), "{:.2f}"),
     ("det_end", "reward/step, last 5 epochs (deterministic)",
-     lambda r: _nanmean(np.asarray(r["epoch_det_reward_per_step"], dtype=np.float64)[-5:]), "{:.2f}"),
+     lambda r: _nanmean(_curve(r, "epoch_det_reward_per_step")[-5:]), "{:.2f}"),
     ("star_completion", "completion rate (star)", _eval_metric("star", "completion_rate"), "{:.2f}"),
     ("star_cte", "mean CTE after reaching the path [m] (star)", _eval_metric("star", "mean_cte"), "{:.3f}"),
 ]

@@ -42,7 +42,11 @@ def glorot_uniform_init(key, fan_in: int, fan_out: int):
     ±sqrt(6 / (fan_in + fan_out)) (``glorot_uniform_initializer``, the default of
     ``tf.get_variable``), b = 0 (``bias_initializer=zeros``); ``stable_baselines/common/tf_layers.py``
     line 57 and ``sac/policies.py`` lines 198, 201, 252 and 256 at 259f278. One draw, the kernel's."""
-    limit = jnp.sqrt(6.0 / (fan_in + fan_out))
+    return _uniform_layer(key, fan_in, fan_out, jnp.sqrt(6.0 / (fan_in + fan_out)))
+
+
+def _uniform_layer(key, fan_in: int, fan_out: int, limit):
+    """W uniform in ±``limit`` (one draw), b = 0."""
     w = jax.random.uniform(key, (fan_in, fan_out), jnp.float32, -limit, limit)
     return w, jnp.zeros((fan_out,), jnp.float32)
 
@@ -54,8 +58,7 @@ def uniform_init(limit: float):
     the actor's, and 165-167, the critic's, at 259f278). One draw, the kernel's."""
 
     def init(key, fan_in: int, fan_out: int):
-        w = jax.random.uniform(key, (fan_in, fan_out), jnp.float32, -limit, limit)
-        return w, jnp.zeros((fan_out,), jnp.float32)
+        return _uniform_layer(key, fan_in, fan_out, limit)
 
     return init
 

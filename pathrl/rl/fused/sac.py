@@ -185,7 +185,7 @@ def sb2_squashed_sample(actor: Actor, obs, noise):
     mean, log_std = actor_params(actor, obs)
     std = jnp.exp(log_std)
     u = mean + noise * std
-    pre_sum = -0.5 * (((u - mean) / (jnp.exp(log_std) + SQUASH_EPS)) ** 2 + 2 * log_std + math.log(2 * math.pi))
+    pre_sum = -0.5 * (((u - mean) / (std + SQUASH_EPS)) ** 2 + 2 * log_std + math.log(2 * math.pi))
     a = jnp.tanh(u)
     return a, pre_sum.sum(-1) - jnp.log(1 - a**2 + SQUASH_EPS).sum(-1)
 
