@@ -96,6 +96,16 @@ SB2_JOB_SETTINGS = {
     "sac": {"timeout_as_terminal": True},
 }
 
+#: PPS's offline gradient budget in the paper configuration, in gradient steps per transition of its
+#: tree: 3, so 3e5 for the paper's LQR-RRT of 1e5 transitions. The paper gives no number. The rule
+#: is a fixed budget, chosen on seeds 0-10 (``ablations/pps_budget``: of 1e5, 3e5 and 1e6, the one
+#: whose lead over SAC excluded 0 there) and tested before adoption on the 22 held-out seeds 11-32,
+#: where it beat SAC by +18.1 [+1.1, +27.9]. The critic rule (stop once Q(s0) changes by less than 1%
+#: over 1e4 steps) did not hold (-8.7 [-24.7, +4.1]). The first reproduction's budget, as many
+#: as online SAC makes (99,900, :func:`pathrl.rl.pps.pps_gradient_steps`), stays
+#: ``sb2_settings=False``'s.
+PPS_GRADIENT_STEPS_PER_TRANSITION = 3
+
 #: Env steps of a quick reproduction (``--quick``): every method's code path, tables and plots in
 #: under a minute (issue 15: 2000 steps took 312 s; 500 took 71 s under load 4-5).
 QUICK_STEPS = 500
@@ -463,7 +473,8 @@ def make_jobs(seeds, steps: int, methods=None, preset: str = "sb2", backend: str
     seeds; within a seed the slowest (SAC, PPS) come first, for load balance.
 
     With ``sb2_settings`` (the paper configuration) every online run at the "sb2" preset gets
-    :data:`SB2_JOB_SETTINGS` too, and "PPS + fine-tuning" fine-tunes as SB2's SAC would;
+    :data:`SB2_JOB_SETTINGS` too, "PPS + fine-tuning" fine-tunes as SB2's SAC would, and PPS at
+    the "sb2" preset trains for :data:`PPS_GRADIENT_STEPS_PER_TRANSITION` gradient steps a transition;
     ``sb2_settings=False`` is the configuration of the first reproduction (SB3's handling of time
     limits, no observation clip), whose results are in ``results/exploration-round1``.
 
@@ -499,6 +510,8 @@ def make_jobs(seeds, steps: int, methods=None, preset: str = "sb2", backend: str
                     kw["method"] = algo
                 if algo == "pps_ft" and sb2_settings:
                     kw["timeout_as_terminal"] = SB2_JOB_SETTINGS["sac"]["timeout_as_terminal"]
+                if algo != "pps_sb3" and sb2_settings:
+                    kw["gradient_steps"] = PPS_GRADIENT_STEPS_PER_TRANSITION * steps
                 fn = "pathrl.experiments.exploration:run_pps"
             if sb2_settings and fn.endswith("run_online") and kw["preset"] == "sb2":
                 kw.update(SB2_JOB_SETTINGS[kw["algo"]])

@@ -65,13 +65,15 @@ class PerStep:
 class Variant:
     """One changed run of an ablation: ``key`` (job name stem), ``label``, the job function and the
     keyword arguments it adds to (or changes in) its control's job, and ``control``, the
-    reproduction's method it is compared with, ``(algo, exploring starts)``."""
+    reproduction's method it is compared with, ``(algo, exploring starts)``, without the job
+    arguments named in ``control_drop`` (a control at the settings of an earlier reproduction)."""
 
     key: str
     label: str
     control: tuple
     change: dict
     fn: str = "pathrl.experiments.exploration:run_online"
+    control_drop: tuple = ()
 
 
 @dataclass(frozen=True)
@@ -119,7 +121,10 @@ ABLATIONS: dict[str, Ablation] = {
             "Figure 3: PPS at or below SAC at our budget of 99,900 gradient steps (as many as online SAC makes); is "
             "the critic undertrained? The budget of 3e5 was chosen on seeds 0-10 (the one budget whose lead over SAC "
             "excluded 0 there), so seeds from 11 on are its held-out test, reported apart.",
-            (Variant("pps_budget", "PPS, budget sweep", ("pps", False), {}, "pathrl.experiments.exploration_ablations:run_pps_budget"),),
+            # its control is PPS at the budget it questions (99,900, as many as online SAC makes), not the one
+            # the paper configuration took from it (PPS_GRADIENT_STEPS_PER_TRANSITION)
+            (Variant("pps_budget", "PPS, budget sweep", ("pps", False), {},
+                     "pathrl.experiments.exploration_ablations:run_pps_budget", control_drop=("gradient_steps",)),),
             # also_runs: the reproduction's runs the report compares with besides the control, run into the
             # ablation's folder for seeds the reproduction lacks (the held-out seeds from 22 on)
             extra={"selected_on": BUDGET_CHOSEN_ON, "also_runs": (("sac", False),)},
@@ -410,13 +415,15 @@ def _budget_score(trace: list[dict], budget: int, every: int) -> dict:
 
 
 # ------------------------------------------------------------------------------- jobs and controls
-def _control_job(method: tuple, seed: int, steps: int, control_dirs=()) -> Job:
-    """The reproduction's job for ``method`` (``(algo, exploring starts)``) and ``seed``. A run
+def _control_job(method: tuple, seed: int, steps: int, control_dirs=(), drop=()) -> Job:
+    """The reproduction's job for ``method`` (``(algo, exploring starts)``) and ``seed``, without
+    the job arguments in ``drop``. A run
     already finished in one of ``control_dirs`` keeps the backend that made it, as a resumed
     reproduction does, so that a variant (which takes its control's arguments) runs on the same backend."""
     from pathrl.experiments.exploration import _keep_finished_backends
 
     (job,) = make_jobs([seed], steps, [method])
+    job = Job(job.name, job.fn, {k: v for k, v in job.kwargs.items() if k not in drop})
     for d in control_dirs:
         (kept,) = _keep_finished_backends([job], Path(d))
         if _find_control(kept, [Path(d)]) is not None:
@@ -432,7 +439,7 @@ def ablation_jobs(name: str, seeds, steps: int, control_dirs=()) -> list[tuple[V
     out = []
     for seed in seeds:
         for v in ABLATIONS[name].variants:
-            control = _control_job(v.control, seed, steps, control_dirs)
+            control = _control_job(v.control, seed, steps, control_dirs, v.control_drop)
             if v.fn.endswith("run_pps_budget"):
                 kw = {"seed": seed, "steps": steps}
                 if steps < 100_000:  # quick mode: budgets a smoke run can reach
