@@ -648,6 +648,32 @@ def test_ablation_command_quick(tmp_path):
     assert r.returncode == 2 and "seeds" in r.stderr and "Traceback" not in r.stderr
 
 
+def test_the_paper_configuration_trains_pps_for_the_stated_budget_and_pps_budget_keeps_the_old_one():
+    """PPS of the paper configuration takes PPS_GRADIENT_STEPS_PER_TRANSITION gradient steps per tree
+    transition (3e5 at the paper's 1e5); the first reproduction keeps SAC's count (no argument), and
+    ``pps_budget``, the ablation the budget came from, is compared with PPS at that old count."""
+    from pathrl.experiments.exploration import PPS_GRADIENT_STEPS_PER_TRANSITION
+    from pathrl.experiments.exploration_ablations import ablation_jobs
+
+    assert PPS_GRADIENT_STEPS_PER_TRANSITION == 3
+    for method in ("pps", "pps_ft"):
+        (job,) = make_jobs([0], 1000, methods=[(method, False)], backend="sbx")
+        assert job.kwargs["gradient_steps"] == 3000, method
+        (old,) = make_jobs([0], 1000, methods=[(method, False)], backend="sbx", sb2_settings=False)
+        assert "gradient_steps" not in old.kwargs, method
+    (sb3_nets,) = make_jobs([0], 1000, methods=[("pps_sb3", False)], backend="sbx")
+    assert "gradient_steps" not in sb3_nets.kwargs  # an extension at SB3's settings, not the paper's
+    ((_, budget, control),) = ablation_jobs("pps_budget", [0], 100_000)
+    assert "gradient_steps" not in control.kwargs and "gradient_steps" not in budget.kwargs
+    ((_, ft, ft_control), _) = ablation_jobs("pps_ft_long", [11], 100_000)
+    assert ft_control.kwargs["gradient_steps"] == ft.kwargs["gradient_steps"] == 300_000
+    # the committed reproduction ran its PPS at that budget, and pps_budget holds the old runs as its controls
+    committed = ROOT / "results/exploration-fused"
+    for seed in (0, 21):
+        assert load_result(committed, f"pps-s{seed:02d}")["gradient_steps"] == 300_000
+        assert load_result(committed / "ablations/pps_budget", f"pps-s{seed:02d}")["gradient_steps"] == 99_900
+
+
 def test_fine_tuned_pps_ablations_budgets_and_their_committed_jobs():
     """``pps_ft_long`` triples ``pps_ft_bootstrap``'s fine-tuning and its SAC control takes the same
     env interaction (tree plus online steps); ``pps_ft_bootstrap``'s committed runs keep their job
