@@ -92,16 +92,19 @@ class Ablation:
 _SB2 = "https://github.com/hill-a/stable-baselines, commit 259f278"
 
 
-def _pps_ft_bootstrapped(key: str, label: str, finetune: int, control_key: str) -> tuple:
+def _pps_ft_bootstrapped(key: str, label: str, finetune: int, control_key: str, overrides=None,
+                         suffix: str = "") -> tuple:
     """PPS + fine-tuning at the settings the ablations of seeds 0-10 support (3e5 offline gradient
     steps, ``pps_budget``; time-limit ends bootstrapped, ``timeout_terminal``) with ``finetune`` x 1e5
-    online steps, and online SAC bootstrapped for the same env interaction (1 + ``finetune``) x 1e5."""
+    online steps, and online SAC bootstrapped for the same env interaction (1 + ``finetune``) x 1e5;
+    ``overrides`` (SAC's constructor arguments, ``suffix`` in the SAC label) go to both."""
+    more = {} if overrides is None else {"overrides": overrides}
     return (
         Variant(key, label, ("pps", False),
                 {"gradient_steps": PerStep(3), "finetune_steps": PerStep(finetune), "timeout_as_terminal": False,
-                 "method": "pps_ft"}, "pathrl.experiments.exploration:run_pps"),
-        Variant(control_key, f"SAC, {1 + finetune}e5 steps, bootstrapped", ("sac", False),
-                {"steps": PerStep(1 + finetune), "timeout_as_terminal": False}),
+                 "method": "pps_ft", **more}, "pathrl.experiments.exploration:run_pps"),
+        Variant(control_key, f"SAC, {1 + finetune}e5 steps, bootstrapped{suffix}", ("sac", False),
+                {"steps": PerStep(1 + finetune), "timeout_as_terminal": False, **more}),
     )
 
 
@@ -210,6 +213,25 @@ ABLATIONS: dict[str, Ablation] = {
             "over SAC + ES, SAC and the control with the same env interaction.",
             _pps_ft_bootstrapped("pps_ft_long", "PPS (3e5) + 3e5 fine-tuning, bootstrapped", 3, "sac_4x_boot"),
             extra={"leads": _pps_ft_leads("pps_ft_long", "sac_4x_boot")},
+        ),
+        Ablation(
+            "pps_ft_b256",
+            "`pps_ft_long` (3e5 offline gradient steps, then 3e5 online steps of fine-tuning that bootstrap through a "
+            "time-limit end) with SAC's batch at 256, SB3's default (`stable_baselines3/sac/sac.py`, `batch_size: int = "
+            "256`), instead of SB2's 64, offline and online. Chosen before this run by a pilot on another method and "
+            "other seeds: online SAC + ES bootstrapped for 4e5 steps on the fused backend, seeds 0-3, where batch 256 "
+            "scored 108.99, 107.19, 107.72, 107.10 against batch 64's 109.43, 104.87, 107.26, 103.77, and a target "
+            "entropy of -3 (106.54, 104.95, 103.18, 103.65) and a learning rate of 1e-4 (100.43, 97.25, ...) scored "
+            "lower; those three were the ones tried. Its controls take the same batch: online SAC for the same 4e5 env "
+            "steps, bootstrapped, and the same with exploring starts, the strongest online reference. Seeds 11-21, "
+            "as `pps_ft_long`, so the two pair seed by seed.",
+            "Issue 16, item 4: a PPS variant at a median of at least 105 (`pps_ft_long`: 104.3, its training levelled "
+            "off), with its lead over SAC + ES, SAC and the control with the same env interaction.",
+            (*_pps_ft_bootstrapped("pps_ft_b256", "PPS (3e5) + 3e5 fine-tuning, bootstrapped, batch 256", 3,
+                                   "sac_4x_boot_b256", {"batch_size": 256}, ", batch 256"),
+             Variant("sac_es_4x_boot_b256", "SAC + ES, 4e5 steps, bootstrapped, batch 256", ("sac", True),
+                     {"steps": PerStep(4), "timeout_as_terminal": False, "overrides": {"batch_size": 256}})),
+            extra={"leads": (*_pps_ft_leads("pps_ft_b256", "sac_4x_boot_b256"), ("pps_ft_b256", "sac_es_4x_boot_b256"))},
         ),
         Ablation(
             "sac_init",
