@@ -221,7 +221,7 @@ ABLATIONS: dict[str, Ablation] = {
             "256`), instead of SB2's 64, offline and online. Chosen before this run by a pilot on another method and "
             "other seeds: online SAC + ES bootstrapped for 4e5 steps on the fused backend, seeds 0-3, where batch 256 "
             "scored 108.99, 107.19, 107.72, 107.10 against batch 64's 109.43, 104.87, 107.26, 103.77, and a target "
-            "entropy of -3 (106.54, 104.95, 103.18, 103.65) and a learning rate of 1e-4 (100.43, 97.25, ...) scored "
+            "entropy of -3 (106.54, 104.95, 103.18, 103.65) and a learning rate of 1e-4 (100.43, 97.25, 102.64, 98.43) scored "
             "lower; those three were the ones tried. Its controls take the same batch: online SAC for the same 4e5 env "
             "steps, bootstrapped, and the same with exploring starts, the strongest online reference. Seeds 11-21, "
             "as `pps_ft_long`, so the two pair seed by seed.",
