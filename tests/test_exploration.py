@@ -693,6 +693,25 @@ def test_fine_tuned_pps_ablations_budgets_and_their_committed_jobs():
         assert load_result(folder, job.name)["job"]["kwargs"] == job.kwargs, job.name
 
 
+def test_pps_ft_b256_is_pps_ft_long_with_batch_256_and_its_controls_take_the_same_batch():
+    from pathrl.experiments.exploration_ablations import ABLATIONS, ablation_jobs
+
+    long = {j.name.split("-")[0]: j.kwargs for _, j, _ in ablation_jobs("pps_ft_long", [11], 100_000)}
+    b256 = {j.name.split("-")[0]: (j.kwargs, c.name) for _, j, c in ablation_jobs("pps_ft_b256", [11], 100_000)}
+    assert sorted(b256) == ["pps_ft_b256", "sac_4x_boot_b256", "sac_es_4x_boot_b256"]
+    assert b256["pps_ft_b256"][0] == {**long["pps_ft_long"], "overrides": {"batch_size": 256}}
+    assert b256["sac_4x_boot_b256"][0] == {**long["sac_4x_boot"], "overrides": {"batch_size": 256}}
+    es, control = b256["sac_es_4x_boot_b256"]
+    assert control == "sac-es-s11" and es["exploring_starts"] is True and es["steps"] == 400_000
+    assert es["timeout_as_terminal"] is False and es["overrides"] == {"batch_size": 256}
+    a = ABLATIONS["pps_ft_b256"]
+    assert ("pps_ft_b256", "sac_4x_boot_b256") in a.extra["leads"] and ("pps_ft_b256", "sac_es_4x_boot_b256") in a.extra["leads"]
+    pilot = ROOT / "results/exploration-fused/ablations/pps_ft_b256/pilot/pilot.jsonl"
+    runs = [json.loads(line) for line in pilot.read_text().splitlines()]
+    for run in runs:  # the scores the ablation's text quotes are the pilot's, to the digit
+        assert f"{run['score']:.2f}" in a.changes, run
+
+
 def test_pps_budget_run_scores_each_budget_and_the_rule():
     from pathrl.experiments.exploration_ablations import run_pps_budget
 
