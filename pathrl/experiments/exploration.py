@@ -378,6 +378,8 @@ def run_pps(
     backend: str | None = None,
     timeout_as_terminal: bool = False,
     gradient_steps: int | None = None,
+    init: str | None = None,
+    sac_algorithm: str | None = None,
 ) -> dict:
     """One PPS run: an LQR-RRT of ``steps`` transitions, SAC trained on all of them offline for as
     many gradient steps as online SAC makes in ``steps`` (or ``gradient_steps``), evaluated at
@@ -387,62 +389,60 @@ def run_pps(
     steps and is evaluated as the online methods are, after its last training episodes.
     ``method`` names the result's method in the tables (``"pps"``, ``"pps_ft"``, ``"pps_sb3"``).
     ``overrides`` replaces SAC's constructor arguments (an ablation: e.g. ``{"batch_size": 256}``).
-    ``backend`` is SAC's (:func:`run_online`), for the offline training and the fine-tuning;
-    ``timeout_as_terminal`` fine-tunes on SB2's view of a time-limit end (the tree has no time limit).
+    ``backend`` is SAC's, for the offline training and the fine-tuning: "sb3", "sbx" (SB3's API,
+    :mod:`pathrl.rl.pps`), "fused" (:mod:`pathrl.rl.fused.pps`: the fused SAC, the "sb2" preset only,
+    its offline steps compiled in chunks and its fine-tuning the fused loop), or None, the faster of
+    SB3 and sbx installed (never fused, so jobs without a backend keep theirs); the result records
+    the one used. ``timeout_as_terminal`` fine-tunes on SB2's view of a time-limit end (the tree has
+    no time limit). ``init`` and ``sac_algorithm`` are :func:`run_online`'s (``init="sb2"``: SB2's
+    layer init, on SB3 or fused; ``sac_algorithm="sb2"``: SB2's SAC v1, fused only); the result
+    records them when given.
     """
-    from pathrl.analysis.evaluation import evaluate_episode, evaluation_schedule
+    from pathrl.analysis.evaluation import evaluation_schedule
     from pathrl.planning.rrt import grow_lqr_rrt
-    from pathrl.rl.callbacks import EpisodeEvaluator, StateRecorder
-    from pathrl.rl.pps import fill_replay_buffer, finetune, make_pps_agent, pps_gradient_steps, train_offline
+    from pathrl.rl.initialisation import check_init
+    from pathrl.rl.pps import pps_gradient_steps
 
     steps = check_int("steps", steps, low=EPISODE_STEPS)
     finetune_steps = check_int("finetune_steps", finetune_steps, low=0)
     if method not in PPS_METHODS:
         raise ValueError(f"method must be one of {PPS_METHODS}, got {method!r}")
+    # None keeps the faster of SB3 and sbx (the jobs' default); "fused" only when asked
+    backend = check_backend(backend, "sac", steps, allowed=ONLINE_BACKENDS if backend is not None else BACKENDS)
+    check_init(init, backend, "sac")
+    check_sac_algorithm(sac_algorithm, backend, "sac")
+    agent_kw = _agent_overrides(overrides)
+    if backend == FUSED:
+        from pathrl.rl import fused
+
+        fused.make("sac", preset, **agent_kw)  # what the fused SAC cannot express fails before the tree grows
     started_at, t0 = time.time(), time.perf_counter()
     dataset = grow_lqr_rrt(steps, seed=seed, horizon=horizon, progress=progress)
     rrt_seconds = time.perf_counter() - t0
-    model = make_pps_agent(len(dataset), seed=seed, preset=preset, extra_buffer=finetune_steps,
-                           backend=check_backend(backend, "sac", steps), **_agent_overrides(overrides))
-    fill_replay_buffer(model, dataset)
     n_grad = pps_gradient_steps(steps, preset) if gradient_steps is None else check_int(
         "gradient_steps", gradient_steps, low=EPISODE_STEPS)
-    eval_env = _eval_env()
-    evaluations: list[dict] = []
     # the checkpoints sit where online SAC's evaluation episodes would: eval_spacing episodes
     # (of EPISODE_STEPS gradient steps each) apart, the last one at the end.
     schedule = evaluation_schedule(max(1, n_grad // EPISODE_STEPS), n_eval, eval_spacing)
     checkpoints = [n_grad - (schedule[-1] - e) * EPISODE_STEPS for e in schedule] if n_grad else []
-
-    def on_checkpoint(m, step):
-        evaluations.append({**evaluate_episode(m, eval_env), "gradient_step": step})
-
-    t1 = time.perf_counter()
-    train_offline(model, n_grad, checkpoints, on_checkpoint, progress=progress)
-    train_seconds = time.perf_counter() - t1
-    episode_returns: list[float] = []
+    ft_schedule = (evaluation_schedule(max(1, finetune_steps // EPISODE_STEPS), n_eval, eval_spacing)
+                   if finetune_steps else [])
+    train = _pps_fused if backend == FUSED else _pps_sb
+    trained = train(dataset, seed=seed, preset=preset, backend=backend, agent_kw=agent_kw, n_grad=n_grad,
+                    checkpoints=checkpoints, finetune_steps=finetune_steps, ft_schedule=ft_schedule,
+                    timeout_as_terminal=timeout_as_terminal, init=init, sac_algorithm=sac_algorithm,
+                    progress=progress)
+    evaluations, episode_returns = trained["evaluations"], []
     if finetune_steps:
-        import gymnasium as gym
-
-        schedule = evaluation_schedule(max(1, finetune_steps // EPISODE_STEPS), n_eval, eval_spacing)
-        evaluator = EpisodeEvaluator(lambda m: evaluate_episode(m, eval_env), schedule)
-        from pathrl.rl.agents import TimeoutAsTerminal
-
-        env = gym.make("pathrl/DoubleIntegrator-v0")
-        if timeout_as_terminal:
-            env = TimeoutAsTerminal(env)
-        recorder = StateRecorder()
-        t2 = time.perf_counter()
-        finetune(model, env, finetune_steps, callback=[recorder, evaluator], progress=progress)
-        online_states = recorder.states[:finetune_steps]
-        train_seconds += time.perf_counter() - t2
+        online_states = trained["online_states"][:finetune_steps]
         offline = _score_fields(evaluations) if evaluations else {}
         offline_fields = {
             "offline_" + k: v for k, v in offline.items() if k in ("score", "n_g2", "reaches_g2")
         }
-        evaluations, episode_returns = evaluator.results, evaluator.episode_returns
+        evaluations, episode_returns = trained["online_evaluations"], trained["episode_returns"]
     else:
         offline_fields, online_states = {}, np.zeros((0, 2))
+    train_seconds = trained["train_seconds"]
     return {
         "algo": method,
         "exploring_starts": False,
@@ -451,7 +451,10 @@ def run_pps(
         "finetune_steps": finetune_steps,
         "timeout_as_terminal": bool(timeout_as_terminal),
         "preset": preset,
-        "backend": backend_of(model),
+        "backend": trained["backend"],
+        **({"init": init} if init is not None else {}),
+        **({"sac_algorithm": sac_algorithm} if sac_algorithm is not None else {}),
+        **({"compile_seconds": trained["compile_seconds"]} if "compile_seconds" in trained else {}),
         "gradient_steps": n_grad,
         # every state PPS visited: the tree's, then fine-tuning's online ones
         **_coverage_fields(np.concatenate([dataset.next_states, online_states]), steps,
@@ -465,6 +468,72 @@ def run_pps(
         "started_at": started_at,
         "finished_at": time.time(),
     }
+
+
+def _pps_sb(dataset, seed, preset, backend, agent_kw, n_grad, checkpoints, finetune_steps, ft_schedule,
+            timeout_as_terminal, init, sac_algorithm, progress) -> dict:
+    """:func:`run_pps`'s training on SB3 or sbx (:mod:`pathrl.rl.pps`): the offline evaluations
+    (``evaluations``), the fine-tuning's (``online_evaluations``, ``online_states``,
+    ``episode_returns``) when ``finetune_steps``, ``train_seconds`` (the buffer's filling left out)
+    and ``backend``. ``sac_algorithm`` is None here (:func:`check_sac_algorithm`)."""
+    from pathrl.analysis.evaluation import evaluate_episode
+    from pathrl.rl.callbacks import EpisodeEvaluator, StateRecorder
+    from pathrl.rl.pps import fill_replay_buffer, finetune, make_pps_agent, train_offline
+
+    init_kw = {"init": init} if init is not None else {}  # run_pps checked it (check_init)
+    model = make_pps_agent(len(dataset), seed=seed, preset=preset, extra_buffer=finetune_steps, backend=backend,
+                           **init_kw, **agent_kw)
+    fill_replay_buffer(model, dataset)
+    eval_env = _eval_env()
+    evaluations: list[dict] = []
+
+    def on_checkpoint(m, step):
+        evaluations.append({**evaluate_episode(m, eval_env), "gradient_step": step})
+
+    t1 = time.perf_counter()
+    train_offline(model, n_grad, checkpoints, on_checkpoint, progress=progress)
+    train_seconds = time.perf_counter() - t1
+    out = {"evaluations": evaluations, "backend": backend_of(model)}
+    if finetune_steps:
+        import gymnasium as gym
+
+        evaluator = EpisodeEvaluator(lambda m: evaluate_episode(m, eval_env), ft_schedule)
+        from pathrl.rl.agents import TimeoutAsTerminal
+
+        env = gym.make("pathrl/DoubleIntegrator-v0")
+        if timeout_as_terminal:
+            env = TimeoutAsTerminal(env)
+        recorder = StateRecorder()
+        t2 = time.perf_counter()
+        finetune(model, env, finetune_steps, callback=[recorder, evaluator], progress=progress)
+        train_seconds += time.perf_counter() - t2
+        out.update(online_states=recorder.states, online_evaluations=evaluator.results,
+                   episode_returns=evaluator.episode_returns)
+    return {**out, "train_seconds": train_seconds}
+
+
+def _pps_fused(dataset, seed, preset, backend, agent_kw, n_grad, checkpoints, finetune_steps, ft_schedule,
+               timeout_as_terminal, init, sac_algorithm, progress) -> dict:
+    """:func:`run_pps`'s training on the fused backend (:mod:`pathrl.rl.fused.pps`), returning what
+    :func:`_pps_sb` returns, and ``compile_seconds`` (the first offline chunk's and the first
+    fine-tuning chunk's wall time, their compilations included). ``init`` ("sb2" or None) becomes the
+    fused SAC's ``net_init``, ``sac_algorithm`` ("sb2" or None) its ``algorithm``; both checked by
+    :func:`run_pps`."""
+    from pathrl.rl.fused import pps as fused_pps
+
+    algo, carry = fused_pps.make_pps_sac(len(dataset), seed=seed, preset=preset, extra_buffer=finetune_steps,
+                                         net_init=init, algorithm=sac_algorithm or "sb3", **agent_kw)
+    carry = fused_pps.fill_buffer(carry, dataset)
+    offline = fused_pps.train_offline(algo, carry, n_grad, checkpoints, progress=progress)
+    out = {"evaluations": offline["evaluations"], "backend": FUSED, "train_seconds": offline["seconds"],
+           "compile_seconds": offline["compile_seconds"]}
+    if finetune_steps:
+        online = fused_pps.finetune(algo, offline["carry"], finetune_steps, ft_schedule,
+                                    timeout_as_terminal=timeout_as_terminal, progress=progress)
+        out.update(online_states=online["states"], online_evaluations=online["evaluations"],
+                   episode_returns=online["episode_returns"], train_seconds=out["train_seconds"] + online["seconds"],
+                   compile_seconds=out["compile_seconds"] + online["compile_seconds"])
+    return out
 
 
 def make_jobs(seeds, steps: int, methods=None, preset: str = "sb2", backend: str | None = None,

@@ -70,15 +70,22 @@ def make_pps_agent(
     ``backend`` (:func:`~pathrl.rl.agents.make_agent`: "sb3", "sbx", or None for the faster
     installed). Both backends keep SB3's replay buffer, so the steps below are the same on both."""
     from pathrl.envs.double_integrator import DoubleIntegratorEnv
+
+    overrides.setdefault("buffer_size", pps_buffer_size(n_transitions, preset, extra_buffer))
+    env = DoubleIntegratorEnv() if env is None else env
+    return make_agent("sac", env, preset=preset, seed=seed, backend=backend, **overrides)
+
+
+def pps_buffer_size(n_transitions: int, preset: str = "sb2", extra_buffer: int = 0) -> int:
+    """The replay buffer PPS's SAC gets (:func:`make_pps_agent`; the fused backend's too,
+    :func:`pathrl.rl.fused.pps.make_pps_sac`): ``n_transitions + extra_buffer``, at least the
+    ``preset``'s ``buffer_size`` (SB3's default, 1e6, when the preset sets none)."""
     from pathrl.rl.agents import preset_kwargs
 
     n_transitions = check_int("n_transitions", n_transitions, low=1)
     extra_buffer = check_int("extra_buffer", extra_buffer, low=0)
-    env = DoubleIntegratorEnv() if env is None else env
     # SB2's SAC buffer holds 50 000 transitions; PPS must keep all 1e5 of the RRT's.
-    size = max(preset_kwargs("sac", preset).get("buffer_size", 1_000_000), n_transitions + extra_buffer)
-    overrides.setdefault("buffer_size", size)
-    return make_agent("sac", env, preset=preset, seed=seed, backend=backend, **overrides)
+    return max(preset_kwargs("sac", preset).get("buffer_size", 1_000_000), n_transitions + extra_buffer)
 
 
 def fill_replay_buffer(model, dataset) -> int:
@@ -91,26 +98,38 @@ def fill_replay_buffer(model, dataset) -> int:
     [-1, 1].
     """
     buf = model.replay_buffer
-    states = np.asarray(dataset.states, dtype=np.float64)
-    actions = np.asarray(dataset.actions, dtype=np.float64).reshape(len(states), -1)
-    rewards = np.asarray(dataset.rewards, dtype=np.float64).reshape(-1)
-    next_states = np.asarray(dataset.next_states, dtype=np.float64)
+    states, actions, rewards, next_states = dataset_arrays(dataset)
     n = len(states)
-    if not (len(actions) == len(rewards) == len(next_states) == n):
-        raise ValueError("dataset arrays must have the same length")
     space = model.action_space
     if not (np.all(space.low == -1.0) and np.all(space.high == 1.0)):
         raise ValueError(f"the model's action space must be Box(-1, 1), got {space}")
-    if np.any(np.abs(actions) > 1.0 + 1e-9):
-        raise ValueError("dataset actions must be in the policy scale [-1, 1]")
-    free = buf.buffer_size - buf.size()
-    if n > free:
-        raise ValueError(f"the replay buffer has room for {free} transitions, the dataset has {n}")
+    check_room(buf.buffer_size - buf.size(), n)
     done = np.zeros(1, dtype=bool)
     infos = [{"TimeLimit.truncated": False}]
     for s, a, r, s2 in zip(states, actions, rewards, next_states):
         buf.add(s[None], s2[None], a[None], np.array([r]), done, infos)
     return n
+
+
+def dataset_arrays(dataset) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """``dataset``'s ``states``, ``actions`` (n, act_dim), ``rewards`` (n,) and ``next_states`` as
+    float64 arrays, checked as :func:`fill_replay_buffer` needs them: one length, and actions in
+    the policy scale [-1, 1] (ValueError otherwise)."""
+    states = np.asarray(dataset.states, dtype=np.float64)
+    actions = np.asarray(dataset.actions, dtype=np.float64).reshape(len(states), -1)
+    rewards = np.asarray(dataset.rewards, dtype=np.float64).reshape(-1)
+    next_states = np.asarray(dataset.next_states, dtype=np.float64)
+    if not (len(actions) == len(rewards) == len(next_states) == len(states)):
+        raise ValueError("dataset arrays must have the same length")
+    if np.any(np.abs(actions) > 1.0 + 1e-9):
+        raise ValueError("dataset actions must be in the policy scale [-1, 1]")
+    return states, actions, rewards, next_states
+
+
+def check_room(free: int, n: int) -> None:
+    """ValueError unless a replay buffer with ``free`` rows left has room for ``n`` transitions."""
+    if n > free:
+        raise ValueError(f"the replay buffer has room for {free} transitions, the dataset has {n}")
 
 
 #: Gradient steps per ``train`` call on sbx (:func:`train_offline`).

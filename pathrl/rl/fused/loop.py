@@ -15,8 +15,9 @@ with three pure functions, and XLA compiles a whole chunk of steps:
 - ``act(carry, obs) -> action``: the deterministic action (evaluation).
 
 :func:`train` runs the chunks on the double integrator, evaluates after the scheduled episodes
-(Figure 3's protocol, as :func:`pathrl.analysis.evaluation.evaluate_episode`), and returns what
-:func:`pathrl.experiments.exploration.run_online` records. :func:`run` runs the chunks on any env
+(Figure 3's protocol, as :func:`pathrl.analysis.evaluation.evaluate_episode`: :func:`evaluator`),
+and returns what :func:`pathrl.experiments.exploration.run_online` records; :func:`train_from` does
+the same from a given carry (PPS's fine-tuning, :mod:`pathrl.rl.fused.pps`). :func:`run` runs the chunks on any env
 of the algorithm (``algo.env``, e.g. :class:`pathrl.rl.fused.unicycle_env.UnicycleTask`), with
 episodes of any length, and returns each finished episode's return, length and end. The same
 seed gives the same run.
@@ -47,6 +48,29 @@ def _chunk_length(steps: int, boundaries) -> int:
     return math.gcd(steps, *boundaries) if boundaries else steps
 
 
+def evaluator(algo: FusedAlgorithm):
+    """``evaluate(carry) -> dict``: one deterministic episode from (0, 0) of ``algo``'s policy at
+    ``carry`` (Figure 3's protocol, as :func:`pathrl.analysis.evaluation.evaluate_episode`), compiled
+    once: its ``return``, ``final_state`` and ``goal``
+    (:func:`~pathrl.analysis.evaluation.goal_reached`). :func:`train` evaluates with it, and so does
+    PPS's offline training (:func:`pathrl.rl.fused.pps.train_offline`)."""
+    import jax  # one thread: importing pathrl.rl.fused (this package) set XLA's flags
+
+    from pathrl.analysis.evaluation import goal_reached
+    from pathrl.rl.fused.env import episode_from_origin
+
+    @jax.jit
+    def episode(carry):
+        return episode_from_origin(lambda obs: algo.act(carry, obs))
+
+    def evaluate(carry) -> dict:
+        ret, final = episode(carry)
+        final = np.asarray(final, dtype=np.float64)
+        return {"return": float(ret), "final_state": final.tolist(), "goal": goal_reached(final)}
+
+    return evaluate
+
+
 def train(algo: FusedAlgorithm, seed: int, steps: int, eval_episodes=(), progress: bool = False,
           desc: str | None = None) -> dict:
     """Train ``algo`` for ``steps`` env steps from ``seed``; evaluate after each episode number in
@@ -60,12 +84,33 @@ def train(algo: FusedAlgorithm, seed: int, steps: int, eval_episodes=(), progres
     """
     import jax  # one thread: importing pathrl.rl.fused (this package) set XLA's flags
 
-    from pathrl.analysis.evaluation import goal_reached
-    from pathrl.rl.fused.env import EPISODE_STEPS, episode_from_origin
+    _eval_steps(steps, eval_episodes)  # a bad schedule fails before the networks are drawn
+    return train_from(algo, algo.init(jax.random.PRNGKey(seed)), steps, eval_episodes, progress, desc)
+
+
+def _eval_steps(steps: int, eval_episodes) -> list[int]:
+    """The env steps that end the episodes numbered in ``eval_episodes``, checked to lie in the run."""
+    from pathrl.rl.fused.env import EPISODE_STEPS
 
     eval_steps = sorted({int(e) * EPISODE_STEPS for e in eval_episodes})
     if any(s < EPISODE_STEPS or s > steps for s in eval_steps):
         raise ValueError(f"eval_episodes must lie in [1, {steps // EPISODE_STEPS}], got {sorted(eval_episodes)}")
+    return eval_steps
+
+
+def train_from(algo: FusedAlgorithm, carry, steps: int, eval_episodes=(), progress: bool = False,
+               desc: str | None = None) -> dict:
+    """:func:`train` from ``carry`` instead of ``algo.init``: the same chunks, evaluations and
+    returns, with episodes and time steps counted from this call's first step (as SB3's
+    ``learn(reset_num_timesteps=True)`` and a fresh :class:`~pathrl.rl.callbacks.EpisodeEvaluator`
+    count them), whatever ``carry.t`` holds. PPS's fine-tuning continues its offline training's
+    carry with it (:func:`pathrl.rl.fused.pps.finetune`)."""
+    import jax  # one thread: importing pathrl.rl.fused (this package) set XLA's flags
+    from tqdm.auto import tqdm
+
+    from pathrl.rl.fused.env import EPISODE_STEPS
+
+    eval_steps = _eval_steps(steps, eval_episodes)
     seg = _chunk_length(steps, eval_steps)
 
     @jax.jit
@@ -76,13 +121,7 @@ def train(algo: FusedAlgorithm, seed: int, steps: int, eval_episodes=(), progres
 
         return jax.lax.scan(body, carry, None, length=seg)
 
-    @jax.jit
-    def evaluate(carry):
-        return episode_from_origin(lambda obs: algo.act(carry, obs))
-
-    from tqdm.auto import tqdm
-
-    carry = algo.init(jax.random.PRNGKey(seed))
+    evaluate = evaluator(algo)
     states, rewards, evaluations = [], [], []
     t0 = time.perf_counter()
     compile_seconds = 0.0
@@ -96,11 +135,7 @@ def train(algo: FusedAlgorithm, seed: int, steps: int, eval_episodes=(), progres
                 compile_seconds = time.perf_counter() - t0
             done = (k + 1) * seg
             if done in eval_steps:
-                ret, final = evaluate(carry)
-                final = np.asarray(final, dtype=np.float64)
-                evaluations.append({"return": float(ret), "final_state": final.tolist(),
-                                    "goal": goal_reached(final), "episode": done // EPISODE_STEPS,
-                                    "timestep": done})
+                evaluations.append({**evaluate(carry), "episode": done // EPISODE_STEPS, "timestep": done})
             bar.update(seg)
     r = np.concatenate(rewards)
     n_episodes = len(r) // EPISODE_STEPS

@@ -357,24 +357,50 @@ class SAC:
         return c._replace(actor=actor, critics=critics, targets=targets, log_alpha=log_alpha,
                           opt=(opt_actor, opt_critic, opt_alpha))
 
+    def draw(self, buffer: Buffer, k_batch, k_noise):
+        """One gradient step's batch (:func:`~pathrl.rl.fused.nets.buffer_sample`: ``batch_size``
+        rows uniform with replacement, SB3's ``ReplayBuffer.sample``) and its Gaussian draws, shape
+        (2, batch, act): the current actions' and the next actions' (SB2's step uses the first)."""
+        batch = buffer_sample(buffer, k_batch, self.batch_size)
+        return batch, jax.random.normal(k_noise, (2, self.batch_size, fenv.ACT_DIM))
+
+    def gradient_step(self, c: Carry, batch, noise) -> Carry:
+        """One gradient step of this ``algorithm`` on ``batch`` with :meth:`draw`'s ``noise``:
+        :meth:`train_step` (SB3's), or :meth:`sb2_train_step` (SB2's) on the first draw."""
+        if self.algorithm == "sb2":
+            return self.sb2_train_step(c, batch, noise[0])
+        return self.train_step(c, batch, noise[0], noise[1])
+
+    def _keys(self, key):
+        """A step's keys, split from the carry's: ``(key, k_batch, k_noise, k_next, k_rand, k_pi,
+        k_reset)``, the first the carry's next key."""
+        return jax.random.split(key, 7)
+
+    def offline_step(self, c: Carry) -> Carry:
+        """One gradient step with no env step: PPS's offline training (SB3's ``model.train(1,
+        batch_size)``, :func:`pathrl.rl.pps.train_offline`). The batch and noise are drawn from the
+        keys :meth:`step` splits, as it draws them, and trained on by the same :meth:`gradient_step`;
+        the env, the buffer and ``t`` (SB3's ``num_timesteps``, which ``train`` leaves) stay."""
+        key, k_batch, k_noise, *_ = self._keys(c.key)
+        batch, noise = self.draw(c.buffer, k_batch, k_noise)
+        learner = self.gradient_step(c._replace(buffer=None, env=None, key=None), batch, noise)
+        return learner._replace(buffer=c.buffer, env=c.env, key=key)
+
     def step(self, c: Carry):
-        key, k_batch, k_noise, k_next, k_rand, k_pi, k_reset = jax.random.split(c.key, 7)
+        key, k_batch, k_noise, k_next, k_rand, k_pi, k_reset = self._keys(c.key)
         # SB3's learn(): train once num_timesteps > learning_starts, after the previous step. The
         # batch is drawn outside the cond, which then carries the networks only, not the buffer.
-        batch = buffer_sample(c.buffer, k_batch, self.batch_size)
-        noise = jax.random.normal(k_noise, (2, self.batch_size, fenv.ACT_DIM))
+        batch, noise = self.draw(c.buffer, k_batch, k_noise)
         if self.algorithm == "sb2":
             # SB2's learn() (sac.py lines 455-457): once num_timesteps >= learning_starts and the
             # buffer holds a batch; one Gaussian draw (no next action)
             due = (c.t >= self.learning_starts) & (c.buffer.size >= self.batch_size)
-
-            def train(n):
-                return self.sb2_train_step(n, batch, noise[0])
         else:
             due = c.t > self.learning_starts
 
-            def train(n):
-                return self.train_step(n, batch, noise[0], noise[1])
+        def train(n):
+            return self.gradient_step(n, batch, noise)
+
         learner = jax.lax.cond(due, train, lambda n: n, c._replace(buffer=None, env=None, key=None))
         c = learner._replace(buffer=c.buffer, env=c.env, key=key)
         obs = c.env.xv
