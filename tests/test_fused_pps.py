@@ -197,6 +197,8 @@ def test_sb2s_sac_runs_on_fused_and_is_refused_elsewhere(monkeypatch):
     assert isinstance(carry.opt[0], TF1AdamState)  # TF1's Adam (SB2's)
     assert r["sac_algorithm"] == "sb2" and r["init"] == "sb2" and r["backend"] == "fused"
 
+    assert run_pps(0, TREE, backend="sb3", init="sb2")["init"] == "sb2"  # SB3 takes SB2's init too (make_agent)
+
     def no_tree(*args, **kwargs):
         raise AssertionError("the tree must not grow for a refused run")
 

@@ -8,6 +8,8 @@ named after it (:mod:`~pathrl.rl.fused.sac`, :mod:`~pathrl.rl.fused.ddpg`,
 :data:`pathrl.rl.agents.PRESETS`, each with its source, and says beside it what differs; PPO and
 DDPG also carry the path-following paper's presets (:data:`PRESETS`) and train on its unicycle env
 (:class:`pathrl.rl.fused.unicycle_env.UnicycleTask`; :func:`pathrl.rl.fused.path_following.train`).
+PPS runs on it too (:mod:`~pathrl.rl.fused.pps`: the fused SAC trained offline on the LQR-RRT's
+transitions, then fine-tuned by the loop; ``run_pps(..., backend="fused")``).
 JAX runs on one intra-op thread (:func:`pathrl.rl.backends.jax_single_thread`), set before it is
 first imported here.
 """
