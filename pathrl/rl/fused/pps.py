@@ -13,15 +13,19 @@ Read top to bottom, beside :mod:`pathrl.rl.pps`:
    the policy's [-1, 1] scale.
 3. :func:`train_offline`: ``gradient_steps`` of :meth:`SAC.offline_step
    <pathrl.rl.fused.sac.SAC.offline_step>` (a batch drawn as the online step draws it, then the
-   online step's own gradient step; no env step), compiled in chunks that end at the checkpoints,
+   online step's own gradient step; no env step: what SB3's ``SAC.train(gradient_steps,
+   batch_size)``, ``sac/sac.py`` line 205, does per step), compiled in chunks that end at the checkpoints,
    where the loop's evaluation (:func:`pathrl.rl.fused.loop.evaluator`) takes the deterministic
    episode from (0, 0).
 4. :func:`finetune`: continue online from that carry with the fused loop
    (:func:`pathrl.rl.fused.loop.train_from`), as :func:`pathrl.rl.pps.finetune` does on SB3 and sbx:
-   ``num_timesteps`` back to 0 (``learn(reset_num_timesteps=True)``), ``learning_starts = 0`` (no
-   random warm-up: the trained policy acts from the first step), the env from (0, 0), and SB2's
-   ``timeout_as_terminal`` when asked (the :class:`~pathrl.rl.agents.TimeoutAsTerminal` wrapper's
-   view); the tree's transitions stay in the buffer.
+   ``num_timesteps`` back to 0 and the env reset (``learn(reset_num_timesteps=True)``,
+   ``common/base_class.py`` ``_setup_learn``, lines 411-423 of SB3 2.9.2), ``learning_starts = 0``
+   (no random warm-up: ``_sample_action``'s uniform actions while ``num_timesteps <
+   learning_starts``, ``common/off_policy_algorithm.py`` line 401, never happen, and training
+   follows every step, line 360), the env from (0, 0), and SB2's ``timeout_as_terminal`` when
+   asked (the :class:`~pathrl.rl.agents.TimeoutAsTerminal` wrapper's view); the tree's transitions
+   stay in the buffer.
 
 What differs from SB3 and sbx is what :mod:`pathrl.rl.fused.sac` says of its SAC: JAX's random
 numbers (other initial weights and batches for a seed) and float32 XLA arithmetic. Fine-tuning's
