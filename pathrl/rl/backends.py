@@ -24,10 +24,12 @@ import sys
 import warnings
 
 BACKENDS = ("sb3", "sbx")
-#: The third backend, for the PPS paper's online runs only (:mod:`pathrl.rl.fused`): PPO, DDPG and
-#: SAC with the double integrator, the buffer and the update compiled into one ``lax.scan``. It is
-#: not an SB3-API agent (no ``learn``/``predict``), so :func:`pathrl.rl.agents.make_agent` does not
-#: take it; :func:`pathrl.experiments.exploration.run_online` does.
+#: The third backend, for the PPS paper's runs (:mod:`pathrl.rl.fused`): PPO, DDPG and SAC with the
+#: double integrator, the buffer and the update compiled into one ``lax.scan``, and PPS's SAC trained
+#: offline on the tree and fine-tuned (:mod:`pathrl.rl.fused.pps`). It is not an SB3-API agent (no
+#: ``learn``/``predict``), so :func:`pathrl.rl.agents.make_agent` does not take it;
+#: :func:`pathrl.experiments.exploration.run_online` and ``run_pps(backend="fused")`` do. PPS jobs
+#: never take it by default (:func:`pathrl.experiments.exploration.make_jobs`).
 FUSED = "fused"
 ONLINE_BACKENDS = (*BACKENDS, FUSED)
 
