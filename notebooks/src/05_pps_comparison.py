@@ -115,7 +115,8 @@ pp.rrt_panel(max_steps, seed=0)
 # ## 4. The committed full reproduction
 #
 # `pathrl reproduce exploration` reruns the paper: DDPG, PPO and SAC (100-step episodes, $10^5$ env steps) without and with
-# exploring starts (ES), and PPS (an LQR-RRT of $10^5$ steps, then as many SAC gradient steps on its data as online SAC makes).
+# exploring starts (ES), and PPS (an LQR-RRT of $10^5$ steps, then $3 \times 10^5$ SAC gradient steps on its data, three per
+# transition: a budget chosen and tested in section 6, where the paper gives none).
 # The agents have the settings of the code the paper ran, Stable Baselines 2, each with its source line (`pathrl/rl/agents.py`),
 # including two that no SB3 constructor argument holds: SB2 stored a time-limit end as a terminal state, and its DDPG saw the
 # observation clipped to $\pm 5$ (`pathrl.experiments.exploration.SB2_JOB_SETTINGS`). The notebook loads the committed runs of
@@ -209,12 +210,12 @@ pp.temperature_panel()
 # %% [markdown]
 # ### Why an offline critic may be undertrained
 #
-# Why does PPS, which reaches $G_2$ (worth more), earn hardly more than SAC sitting at $G_1$? Part of the answer is above: its episodes end short
-# of $G_2$. The other part is what offline training does to SAC's critic. PPS learns from a fixed dataset and never acts, so
+# With as many gradient steps as online SAC makes in $10^5$ env steps (99,900), the first budget we gave it, PPS reached $G_2$ in
+# about half its runs and earned hardly more than SAC sitting at $G_1$ (median 54.3 against 50.1). Why? Part of the answer is
+# where its episodes end: short of $G_2$. The other part is what offline training does to SAC's critic. PPS learns from a fixed dataset and never acts, so
 # nothing corrects the critic's errors: its soft $Q$ is fitted by bootstrapping on the target $y$ above, on transitions the
-# current policy may never take, and $a'$ is the *current* policy's action at $s'$, which the tree may never have tried. PPS gets as
-# many gradient steps as online SAC makes in $10^5$ env steps (99,900), but its values must travel back from $G_2$, tens of steps
-# away, one bootstrap at a time. A probe measured in `DESIGN.md` (PPS on sbx at the paper's settings, return from $(0, 0)$ at
+# current policy may never take, and $a'$ is the *current* policy's action at $s'$, which the tree may never have tried. Its
+# values must travel back from $G_2$, tens of steps away, one bootstrap at a time. A probe measured in `DESIGN.md` (PPS on sbx at the paper's settings, return from $(0, 0)$ at
 # three checkpoints) moved with the budget: for seed 0, $10^5$ gradient steps gave 64-77 and $10^6$ gave 101-102, all at $G_2$;
 # for seed 2, 63-87 at $10^5$ but 51-55 at $4 \times 10^5$: more steps help on average, but not monotonically.
 # `python -m pathrl.experiments.pps_trace --seed 2` reruns the reproduction's PPS job of seed 2 (the same tree, seed and gradient
@@ -250,7 +251,8 @@ else:
 # is partly the luck of those seeds. So the runs come in two groups. On seeds 0-10 a budget of $3 \times 10^5$ was the one whose lead
 # over SAC had an interval excluding 0; seeds 11-32 were run afterwards, to test that choice on seeds that chose nothing (a held-out
 # test, as a validation set is in supervised learning: seeds 11-21 first and, when 11 seeds did not settle it, 22-32). The summary
-# gives each group apart.
+# gives each group apart. The budget passed that test, so the paper configuration took it: the PPS runs of sections 4 and 5 are
+# trained for $3 \times 10^5$ gradient steps, and this ablation compares itself with PPS at the old 99,900.
 #
 # How SB2 stored a time-limit end matters as much. An episode of the double integrator never terminates: it is cut after 100
 # steps. SB2 had one `done` flag, so it stored that cut as a terminal state, and its critics learned that the value after step 100
