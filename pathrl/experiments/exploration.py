@@ -212,6 +212,7 @@ def run_online(
     backend: str | None = None,
     init: str | None = None,
     sac_algorithm: str | None = None,
+    es_at_rest: bool = False,
 ) -> dict:
     """One run of PPO, DDPG or SAC for ``steps`` env steps (one job of the reproduction).
 
@@ -236,7 +237,10 @@ def run_online(
     ``sac_algorithm="sb2"`` trains SB2's SAC (SAC v1: a state-value network and its target beside
     the two Q networks) in place of SB3's (SAC v2, which every backend runs by default): the fused
     SAC's ``algorithm`` (:mod:`pathrl.rl.fused.sac`), so on the fused backend and for SAC only
-    (:func:`check_sac_algorithm`); the result records it when given.
+    (:func:`check_sac_algorithm`); the result records it when given. ``es_at_rest`` reads the
+    paper's exploring starts ("the initial state ... is sampled uniformly") as a position uniform
+    over the box and the robot at rest (:data:`pathrl.rl.fused.env.ES_AT_REST`), on the fused
+    backend and with ``exploring_starts`` only; the result records it when set.
     """
     from pathrl.analysis.evaluation import evaluation_schedule
     from pathrl.rl.initialisation import check_init
@@ -259,13 +263,18 @@ def run_online(
     backend = check_backend(backend, algo, steps, allowed=_online_backends(preset))
     check_init(init, backend, algo)
     check_sac_algorithm(sac_algorithm, backend, algo)
+    if not isinstance(es_at_rest, bool):
+        raise ValueError(f"es_at_rest must be True or False, got {es_at_rest!r}")
+    if es_at_rest and not (exploring_starts and backend == FUSED):
+        raise ValueError(f"es_at_rest=True needs exploring_starts=True and backend='fused', got "
+                         f"exploring_starts={exploring_starts!r}, backend={backend!r}")
     schedule = evaluation_schedule(steps // EPISODE_STEPS, n_eval, eval_spacing)
     settings = dict(algo=algo, exploring_starts=bool(exploring_starts), seed=seed, steps=steps, preset=preset,
                     timeout_as_terminal=bool(timeout_as_terminal), obs_clip=obs_clip, agent_kw=agent_kw,
                     schedule=schedule, progress=progress)
     started_at = time.time()
     if backend == FUSED:
-        trained = _train_fused(**settings, init=init, sac_algorithm=sac_algorithm)
+        trained = _train_fused(**settings, init=init, sac_algorithm=sac_algorithm, es_at_rest=es_at_rest)
     else:
         trained = _train_sb(**settings, backend=backend, init=init)
     seconds = trained["seconds"]
@@ -282,6 +291,7 @@ def run_online(
         "overrides": overrides_record(overrides),
         **({"init": init} if init is not None else {}),
         **({"sac_algorithm": sac_algorithm} if sac_algorithm is not None else {}),
+        **({"es_at_rest": True} if es_at_rest else {}),
         **({"compile_seconds": trained["compile_seconds"]} if "compile_seconds" in trained else {}),
         # PPO collects whole 128-step rollouts, so it may run a few steps past ``steps``
         **_coverage_fields(trained["states"][:steps], steps // ONLINE_VARIANTS.get(method, (0, 0, 1))[2], "training"),
@@ -343,15 +353,17 @@ def _train_sb(algo, exploring_starts, seed, steps, preset, timeout_as_terminal, 
 
 
 def _train_fused(algo, exploring_starts, seed, steps, preset, timeout_as_terminal, obs_clip, agent_kw, schedule,
-                 progress, init, sac_algorithm=None) -> dict:
+                 progress, init, sac_algorithm=None, es_at_rest=False) -> dict:
     """:func:`run_online`'s training on the fused backend (:mod:`pathrl.rl.fused`): the same
     states, evaluations and episode returns, from one compiled loop; ``init`` ("sb2", which
     :func:`run_online` has checked, or None) becomes the fused SAC's or DDPG's ``net_init``, and
-    ``sac_algorithm`` ("sb2", checked too, or None) the fused SAC's ``algorithm``."""
+    ``sac_algorithm`` ("sb2", checked too, or None) the fused SAC's ``algorithm``, and ``es_at_rest``
+    the env's :data:`~pathrl.rl.fused.env.ES_AT_REST` starts."""
     from pathrl.rl import fused
+    from pathrl.rl.fused.env import ES_AT_REST
     from pathrl.rl.fused.loop import train
 
-    agent = fused.make(algo, preset, exploring_starts=exploring_starts, timeout_as_terminal=timeout_as_terminal,
+    agent = fused.make(algo, preset, exploring_starts=ES_AT_REST if es_at_rest else exploring_starts, timeout_as_terminal=timeout_as_terminal,
                        obs_clip=obs_clip, **agent_kw)
     if init is not None:  # run_online checked it (check_init): the fused SAC's or DDPG's net_init
         agent = dataclasses.replace(agent, net_init=init)

@@ -234,6 +234,18 @@ ABLATIONS: dict[str, Ablation] = {
             extra={"leads": (*_pps_ft_leads("pps_ft_b256", "sac_4x_boot_b256"), ("pps_ft_b256", "sac_es_4x_boot_b256"))},
         ),
         Ablation(
+            "es_at_rest",
+            "Exploring starts read as a position uniform over [-10, 10] with the robot at rest (velocity 0), instead of "
+            "the whole state uniform over the box of Table 1. The paper says only \"the initial state of the double "
+            "integrator is sampled uniformly\" (Section 4); a state is (x, xdot). The same change for DDPG, PPO and "
+            "SAC, on the fused backend (`pathrl.rl.fused.env.ES_AT_REST`).",
+            "Table 2's three exploring-starts cells, all above the paper's: DDPG + ES 64.8% (59.0%), PPO + ES 72.5% "
+            "(60.9%), SAC + ES 66.5% (61.0%), and Figure 3's claims on exploring starts. One reading that moved all "
+            "three toward the paper's would explain them together; no ablation so far explains PPO + ES.",
+            tuple(Variant(f"{algo}_es_rest", f"{label} + ES at rest", (algo, True), {"es_at_rest": True})
+                  for algo, label in (("ddpg", "DDPG"), ("ppo", "PPO"), ("sac", "SAC"))),
+        ),
+        Ablation(
             "sac_init",
             "SAC's backend and its networks' initialisation, apart. The control is the reproduction's SAC on the "
             "backend that made it: sbx in results/exploration (flax `Dense`: LeCun-normal kernels, zero biases), "

@@ -40,10 +40,11 @@ def make(algo: str, preset: str = "sb2", exploring_starts: bool = False, timeout
 
     The presets carried are :data:`PRESETS`; each ``from_preset`` refuses, with a ValueError naming
     it, any setting it cannot express. ``env`` is the env the algorithm trains on (default: the
-    double integrator, with ``exploring_starts``; e.g. a
+    double integrator, with ``exploring_starts``, a bool or :data:`pathrl.rl.fused.env.ES_AT_REST`; e.g. a
     :class:`~pathrl.rl.fused.unicycle_env.UnicycleTask`). ``obs_clip`` is SB2's DDPG observation
     clip (DDPG only)."""
     from pathrl.rl.agents import preset_kwargs, with_overrides
+    from pathrl.rl.fused import env as fenv
 
     if algo not in ALGORITHMS:
         raise ValueError(f"algo must be one of {sorted(ALGORITHMS)} on the fused backend, got {algo!r}")
@@ -64,5 +65,5 @@ def make(algo: str, preset: str = "sb2", exploring_starts: bool = False, timeout
             raise ValueError(f"obs_clip is SB2's DDPG setting, got algo={algo!r}")
         extra["obs_clip"] = float(obs_clip)
     kwargs = with_overrides(preset_kwargs(algo, preset), overrides)
-    return cls.from_preset(kwargs, exploring_starts=bool(exploring_starts),
+    return cls.from_preset(kwargs, exploring_starts=fenv.check_exploring_starts(exploring_starts),
                            timeout_as_terminal=bool(timeout_as_terminal), **extra, **extra_env)

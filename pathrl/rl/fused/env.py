@@ -67,13 +67,32 @@ class Transition(NamedTuple):
         return jnp.zeros_like(self.truncated)
 
 
-def start_state(key, exploring_starts: bool) -> jax.Array:
-    """(0, 0), or with ``exploring_starts`` a state uniform over the box of Table 1."""
+#: ``exploring_starts`` of one other reading of the PPS paper's "the initial state of the double
+#: integrator is sampled uniformly" (Section 4): the position uniform over [-x_max, x_max], the
+#: robot at rest (velocity 0). ``True`` is the reading of the reproduction: the whole state uniform
+#: over the box of Table 1.
+ES_AT_REST = "at_rest"
+EXPLORING_STARTS = (False, True, ES_AT_REST)
+
+
+def check_exploring_starts(exploring_starts):
+    """``exploring_starts`` as one of :data:`EXPLORING_STARTS` (a bool, or :data:`ES_AT_REST`)."""
+    if isinstance(exploring_starts, str):
+        if exploring_starts != ES_AT_REST:
+            raise ValueError(f"exploring_starts must be a bool or {ES_AT_REST!r}, got {exploring_starts!r}")
+        return ES_AT_REST
+    return bool(exploring_starts)
+
+
+def start_state(key, exploring_starts) -> jax.Array:
+    """(0, 0), or with ``exploring_starts`` a state uniform over the box of Table 1; with
+    :data:`ES_AT_REST`, the same draw with the velocity set to 0 (so the positions are those of ``True``)."""
     if not exploring_starts:
         return jnp.zeros(OBS_DIM, jnp.float32)
     lo = jnp.asarray(DEFAULT_LIMITS.state_low, jnp.float32)
     hi = jnp.asarray(DEFAULT_LIMITS.state_high, jnp.float32)
-    return jax.random.uniform(key, (OBS_DIM,), jnp.float32, lo, hi)
+    xv = jax.random.uniform(key, (OBS_DIM,), jnp.float32, lo, hi)
+    return xv.at[1].set(0.0) if exploring_starts == ES_AT_REST else xv
 
 
 def reset(key, exploring_starts: bool) -> EnvState:
@@ -114,10 +133,10 @@ def episode_from_origin(act, steps: int = EPISODE_STEPS) -> tuple[jax.Array, jax
 @dataclass(frozen=True)
 class DoubleIntegrator:
     """The env of the fused algorithms' ``env`` argument (their default): 100-step episodes from
-    (0, 0), or with ``exploring_starts`` from a state uniform over the box. Hashable, so the
-    algorithms' dataclasses stay hashable."""
+    (0, 0), or with ``exploring_starts`` from a state uniform over the box (:data:`ES_AT_REST`: a
+    position uniform, at rest). Hashable, so the algorithms' dataclasses stay hashable."""
 
-    exploring_starts: bool = False
+    exploring_starts: bool | str = False
     obs_dim = OBS_DIM
     act_dim = ACT_DIM
 
