@@ -712,6 +712,26 @@ def test_pps_ft_b256_is_pps_ft_long_with_batch_256_and_its_controls_take_the_sam
         assert f"{run['score']:.2f}" in a.changes, run
 
 
+def test_pps_sb2_sac_is_pps_on_sb2s_sac_and_its_leads_read_sac_sb2_fuseds_runs(tmp_path):
+    from pathrl.experiments.exploration_ablation_report import _leads
+    from pathrl.experiments.exploration_ablations import ABLATIONS, Variant, ablation_jobs
+
+    ((v, job, control),) = ablation_jobs("pps_sb2_sac", [0], 100_000)
+    assert job.kwargs == {**control.kwargs, "backend": "fused", "init": "sb2", "sac_algorithm": "sb2"}
+    assert control.kwargs["gradient_steps"] == 300_000 and job.fn.endswith("run_pps")
+    # a lead over another ablation's variant reads that ablation's folder beside this one's
+    (tmp_path / "sac_sb2_fused").mkdir()
+    for seed, score in ((0, 40.0), (1, 50.0)):
+        (tmp_path / "sac_sb2_fused" / f"sac_sb2-s{seed:02d}.json").write_text(json.dumps({"seed": seed, "score": score}))
+    mine = Variant("pps_sb2", "PPS, SB2's SAC (fused)", ("pps", False), {})
+    pairs = [(mine, s, {"seed": s, "score": x, "steps": 100}, None) for s, x in ((0, 70.0), (1, 90.0))]
+    ablation = ABLATIONS["pps_sb2_sac"]
+    (lead, *_) = _leads(ablation, pairs, [tmp_path / "pps_sb2_sac"])
+    assert lead["over"] == "SAC, SB2's SAC v1 and init (fused) (`sac_sb2_fused`)"
+    assert (lead["runs"], lead["other_runs"], lead["median"], lead["other_median"]) == (2, 2, 80.0, 45.0)
+    assert lead["difference"] == 35.0
+
+
 def test_pps_budget_run_scores_each_budget_and_the_rule():
     from pathrl.experiments.exploration_ablations import run_pps_budget
 

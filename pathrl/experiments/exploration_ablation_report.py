@@ -160,15 +160,18 @@ def _plot_returns(rows, path, title):
 def _leads(ablation, pairs, control_dirs) -> list[dict]:
     """``ablation.extra["leads"]``: for each ``(variant key, other)`` the difference of medians of the
     variant's runs and ``other``'s over the same seeds, with its 95% interval and its verdict.
-    ``other`` is a variant key of the ablation, or a method ``(algo, exploring starts)`` of the
-    reproduction, read from ``control_dirs`` at the variant's env steps."""
+    ``other`` is a variant key of the ablation, ``"ABLATION:KEY"`` (a variant of another ablation,
+    read from its folder beside this one's, ``control_dirs[0]``), or a method ``(algo, exploring
+    starts)`` of the reproduction, read from ``control_dirs`` at the variant's env steps."""
     def runs_of(key):
         return {s: r for v, s, r, _ in pairs if v.key == key and r is not None}
 
     rows = []
     for key, other in ablation.extra.get("leads", ()):
         mine = runs_of(key)
-        if isinstance(other, str):
+        if isinstance(other, str) and ":" in other:
+            theirs, label = _sibling_runs(other, sorted(mine), Path(control_dirs[0]).parent)
+        elif isinstance(other, str):
             theirs, label = runs_of(other), next(v.label for v in ablation.variants if v.key == other)
         else:
             steps = next(iter(mine.values()))["steps"] if mine else None
@@ -183,6 +186,18 @@ def _leads(ablation, pairs, control_dirs) -> list[dict]:
                      "difference": d, "low": lo, "high": hi,
                      "verdict": claim_verdict(d, lo, hi) if d is not None else "not measured"})
     return rows
+
+
+def _sibling_runs(ref: str, seeds, folder: Path) -> tuple[dict, str]:
+    """The finished runs of ``seeds`` of variant ``KEY`` of ablation ``ABLATION`` (``ref`` is
+    ``"ABLATION:KEY"``), from ``folder / ABLATION``, and that variant's label."""
+    from pathrl.experiments.exploration_ablations import ABLATIONS
+    from pathrl.experiments.runner import load_result
+
+    name, key = ref.split(":", 1)
+    variant = next(v for v in ABLATIONS[name].variants if v.key == key)
+    runs = {s: load_result(folder / name, f"{key}-s{s:02d}") for s in seeds}
+    return {s: r for s, r in runs.items() if r is not None}, f"{variant.label} (`{name}`)"
 
 
 def _leads_table(leads) -> list[str]:

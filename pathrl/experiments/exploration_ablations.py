@@ -246,6 +246,20 @@ ABLATIONS: dict[str, Ablation] = {
                   for algo, label in (("ddpg", "DDPG"), ("ppo", "PPO"), ("sac", "SAC"))),
         ),
         Ablation(
+            "pps_sb2_sac",
+            "PPS's offline SAC is SB2's SAC v1 with SB2's initialisation (`SAC(algorithm=\"sb2\", net_init=\"sb2\")` "
+            "on the fused backend, `run_pps(backend=\"fused\")`), at the paper configuration's budget of 3e5 gradient "
+            "steps, instead of sbx's SAC v2. With `sac_sb2_fused` (online SAC and SAC + ES on the same SAC v1) it is "
+            "the paper configuration with SB2's own SAC for every SAC of Figure 3.",
+            "Figure 3's PPS claims under the SAC the paper ran: PPS (v1) against SAC (v1) and SAC + ES (v1) of "
+            "`sac_sb2_fused`, the same seeds. The reproduction keeps sbx's SAC v2 for PPS and the fused SAC v2 online.",
+            (Variant("pps_sb2", "PPS, SB2's SAC (fused)", ("pps", False),
+                     {"backend": "fused", "init": "sb2", "sac_algorithm": "sb2"}, "pathrl.experiments.exploration:run_pps"),),
+            source=_SB2,
+            extra={"leads": (("pps_sb2", "sac_sb2_fused:sac_sb2"), ("pps_sb2", "sac_sb2_fused:sac_es_sb2"),
+                             ("pps_sb2", ("sac", False)))},
+        ),
+        Ablation(
             "sac_init",
             "SAC's backend and its networks' initialisation, apart. The control is the reproduction's SAC on the "
             "backend that made it: sbx in results/exploration (flax `Dense`: LeCun-normal kernels, zero biases), "
