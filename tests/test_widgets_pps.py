@@ -126,6 +126,7 @@ def test_the_paper_configuration_and_its_ablations_read_back(tmp_path):
     text = er.ablation_summary("timeout_terminal")
     assert text.startswith("ablation timeout_terminal, ") and "SAC + ES, time limit bootstrapped: median" in text
     assert "[" in text  # the intervals
+    assert "; coverage " in text and "% against " in text  # each variant's coverage beside its control's
     assert er.ablation_summary("no_such", folder=tmp_path).startswith("no results of the ablation no_such")
 
 

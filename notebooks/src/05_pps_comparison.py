@@ -136,6 +136,20 @@ save_figure(fig, "05_occupancy_committed")
 fig
 
 # %% [markdown]
+# Our exploring-starts cells are 5-12 points above the paper's. What is an exploring start? The paper says only that "the initial
+# state of the double integrator is sampled uniformly", and a state is a position *and* a velocity. We draw both, uniform over the box.
+# The ablation `es_at_rest` reads it the other way, a uniform position with the robot at rest, for all three agents (11 seeds a
+# side; each line: the median return, then the coverage, each against our reading, with the 95% interval of the change):
+
+# %%
+print(exploration_runs.ablation_summary("es_at_rest"))
+
+# %% [markdown]
+# Starting at rest, the agents cover 18-27 points less, and the paper's 59-61% lies between the two readings for all three. So an
+# exploring-starts cell measures the velocity range of the starts as much as the agent, and the paper does not give that range.
+# A table of coverages is only comparable with another when the protocol behind it is fully written down.
+
+# %% [markdown]
 # ## 5. Returns, and their ceiling (Figure 3)
 #
 # Each run's score is the mean undiscounted return of 10 deterministic 100-step evaluation episodes from $(0, 0)$, taken at the end of

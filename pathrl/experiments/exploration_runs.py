@@ -113,7 +113,8 @@ def load_paper_configuration() -> Comparison:
 def ablation_summary(name: str, folder=None) -> str:
     """A few lines on the committed ablation ``name`` of the paper configuration (its
     ``summary.json``, written by ``pathrl reproduce exploration --ablation NAME``): each variant's
-    median against its control's, with the interval of the difference, and the leads, if any."""
+    median against its control's, with the interval of the difference, its coverage over the state box
+    against its control's, with the interval of that change, and the leads, if any."""
     import math
 
     from pathrl.resources import results_root
@@ -133,10 +134,17 @@ def ablation_summary(name: str, folder=None) -> str:
             return "-"
         return f"{r['difference']:+.1f}" + ("" if r.get("low") is None else f" [{r['low']:+.1f}, {r['high']:+.1f}]")
 
+    def coverage(r):
+        if r.get("coverage_box") is None or r.get("control_coverage_box") is None:
+            return ""
+        change = {k: r.get(f"coverage_{k}") for k in ("difference", "low", "high")}
+        return (f"; coverage {num(r['coverage_box'])}% against {num(r['control_coverage_box'])}%: "
+                f"{interval(change)}")
+
     lines = [f"ablation {name}, {summary.get('seeds')} seeds ({_shown(folder)}):"]
     for r in summary.get("rows", []):
         lines.append(f"  {r['variant']}: median {num(r.get('median'))} over {r.get('runs')} runs against "
-                     f"{r['control']} {num(r.get('control_median'))}: {interval(r)}")
+                     f"{r['control']} {num(r.get('control_median'))}: {interval(r)}{coverage(r)}")
     for r in summary.get("leads", []):
         lines.append(f"  lead of {r['variant']} over {r['over']} ({num(r.get('other_median'))}): {interval(r)}, "
                      f"{r['verdict']}")
