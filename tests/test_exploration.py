@@ -732,6 +732,18 @@ def test_pps_sb2_sac_is_pps_on_sb2s_sac_and_its_leads_read_sac_sb2_fuseds_runs(t
     assert lead["difference"] == 35.0
 
 
+def test_pps_ft_tree_is_pps_ft_long_on_fused_from_the_trees_states_beside_its_twin_from_the_origin():
+    from pathrl.experiments.exploration_ablations import ABLATIONS, ablation_jobs
+
+    long = {j.name.split("-")[0]: j.kwargs for _, j, _ in ablation_jobs("pps_ft_long", [11], 100_000)}
+    tree = {j.name.split("-")[0]: j.kwargs for _, j, _ in ablation_jobs("pps_ft_tree", [11], 100_000)}
+    assert tree["pps_ft_fused"] == {**long["pps_ft_long"], "backend": "fused"}
+    assert tree["pps_ft_tree"] == {**tree["pps_ft_fused"], "finetune_starts": "tree"}
+    assert tree["sac_es_4x_boot"] == {**long["sac_4x_boot"], "exploring_starts": True}
+    leads = ABLATIONS["pps_ft_tree"].extra["leads"]
+    assert ("pps_ft_tree", "pps_ft_fused") in leads and ("pps_ft_tree", "pps_ft_long:sac_4x_boot") in leads
+
+
 def test_pps_budget_run_scores_each_budget_and_the_rule():
     from pathrl.experiments.exploration_ablations import run_pps_budget
 

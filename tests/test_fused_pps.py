@@ -226,3 +226,32 @@ def test_pps_jobs_keep_their_kwargs_and_default_backend():
         assert "init" not in jobs[name] and "sac_algorithm" not in jobs[name]
         assert jobs[name].get("backend", "sb3") != "fused"
     assert check_backend(None, "sac", 100_000) != "fused"  # run_pps's default (backend=None)
+
+
+def test_fine_tuning_from_start_states_starts_each_episode_at_one_of_them():
+    from pathrl.rl.fused import env as fenv
+
+    starts = np.array([[-8.0, 0.0], [0.0, 2.0], [8.0, -2.0]], np.float32)
+    keys = jax.random.split(jax.random.PRNGKey(0), 60)
+    drawn = np.stack([np.asarray(fenv.start_state(k, fenv.StartStates(starts))) for k in keys])
+    assert {tuple(x) for x in drawn} == {tuple(x) for x in starts}  # every one, and only them
+    with pytest.raises(ValueError, match=r"^states must have shape \(n >= 1, 2\), got \(3,\)$"):
+        fenv.StartStates(np.zeros(3))
+    algo, carry = fused_pps.make_pps_sac(10, seed=0)
+    out = fused_pps.finetune(algo, carry, 600, starts=starts)
+    first = out["states"][::100]  # each episode's first state: one step from its start
+    gap = np.abs(first[:, None, :] - starts[None]).max(-1).min(1)
+    assert first.shape == (6, 2) and np.all(gap <= 0.26), gap  # |dx| <= 2.5 dt + dt^2 / 2, |dv| <= dt
+    plain = fused_pps.finetune(algo, carry, 200)
+    assert np.abs(plain["states"][0]).max() <= 0.01  # without starts: from (0, 0)
+
+
+def test_run_pps_finetune_starts_tree_is_recorded_and_refused_where_it_cannot_run():
+    kw = dict(finetune_steps=300, gradient_steps=200, backend="fused", method="pps_ft", timeout_as_terminal=False)
+    r = run_pps(0, 300, finetune_starts="tree", **kw)
+    assert r["finetune_starts"] == "tree" and r["states_counted"] == "tree + online"
+    assert "finetune_starts" not in run_pps(0, 300, **kw)
+    with pytest.raises(ValueError, match=r"^finetune_starts must be None or 'tree', got 'box'$"):
+        run_pps(0, 300, finetune_starts="box", **kw)
+    with pytest.raises(ValueError, match=r"needs backend='fused' and finetune_steps > 0, got backend='sbx'"):
+        run_pps(0, 300, finetune_starts="tree", **{**kw, "backend": "sbx"})

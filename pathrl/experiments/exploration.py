@@ -392,6 +392,7 @@ def run_pps(
     gradient_steps: int | None = None,
     init: str | None = None,
     sac_algorithm: str | None = None,
+    finetune_starts: str | None = None,
 ) -> dict:
     """One PPS run: an LQR-RRT of ``steps`` transitions, SAC trained on all of them offline for as
     many gradient steps as online SAC makes in ``steps`` (or ``gradient_steps``), evaluated at
@@ -408,7 +409,10 @@ def run_pps(
     the one used. ``timeout_as_terminal`` fine-tunes on SB2's view of a time-limit end (the tree has
     no time limit). ``init`` and ``sac_algorithm`` are :func:`run_online`'s (``init="sb2"``: SB2's
     layer init, on SB3 or fused; ``sac_algorithm="sb2"``: SB2's SAC v1, fused only); the result
-    records them when given.
+    records them when given. ``finetune_starts="tree"`` starts every fine-tuning episode at a state of
+    the tree, drawn uniformly (fused only; the evaluations still start at (0, 0)): the planner steered
+    the simulator from each of them, so the simulator can be reset there, as a real robot cannot be
+    to a uniform exploring start. The result records it when given.
     """
     from pathrl.analysis.evaluation import evaluation_schedule
     from pathrl.planning.rrt import grow_lqr_rrt
@@ -423,6 +427,11 @@ def run_pps(
     backend = check_backend(backend, "sac", steps, allowed=ONLINE_BACKENDS if backend is not None else BACKENDS)
     check_init(init, backend, "sac")
     check_sac_algorithm(sac_algorithm, backend, "sac")
+    if finetune_starts not in (None, "tree"):
+        raise ValueError(f"finetune_starts must be None or 'tree', got {finetune_starts!r}")
+    if finetune_starts is not None and (backend != FUSED or not finetune_steps):
+        raise ValueError(f"finetune_starts='tree' needs backend='fused' and finetune_steps > 0, got "
+                         f"backend={backend!r}, finetune_steps={finetune_steps}")
     agent_kw = _agent_overrides(overrides)
     if backend == FUSED:
         from pathrl.rl import fused
@@ -440,10 +449,11 @@ def run_pps(
     ft_schedule = (evaluation_schedule(max(1, finetune_steps // EPISODE_STEPS), n_eval, eval_spacing)
                    if finetune_steps else [])
     train = _pps_fused if backend == FUSED else _pps_sb
+    more = {} if finetune_starts is None else {"finetune_starts": finetune_starts}
     trained = train(dataset, seed=seed, preset=preset, backend=backend, agent_kw=agent_kw, n_grad=n_grad,
                     checkpoints=checkpoints, finetune_steps=finetune_steps, ft_schedule=ft_schedule,
                     timeout_as_terminal=timeout_as_terminal, init=init, sac_algorithm=sac_algorithm,
-                    progress=progress)
+                    progress=progress, **more)
     evaluations, episode_returns = trained["evaluations"], []
     if finetune_steps:
         online_states = trained["online_states"][:finetune_steps]
@@ -466,6 +476,7 @@ def run_pps(
         "backend": trained["backend"],
         **({"init": init} if init is not None else {}),
         **({"sac_algorithm": sac_algorithm} if sac_algorithm is not None else {}),
+        **more,
         **({"compile_seconds": trained["compile_seconds"]} if "compile_seconds" in trained else {}),
         "gradient_steps": n_grad,
         # every state PPS visited: the tree's, then fine-tuning's online ones
@@ -525,12 +536,12 @@ def _pps_sb(dataset, seed, preset, backend, agent_kw, n_grad, checkpoints, finet
 
 
 def _pps_fused(dataset, seed, preset, backend, agent_kw, n_grad, checkpoints, finetune_steps, ft_schedule,
-               timeout_as_terminal, init, sac_algorithm, progress) -> dict:
+               timeout_as_terminal, init, sac_algorithm, progress, finetune_starts=None) -> dict:
     """:func:`run_pps`'s training on the fused backend (:mod:`pathrl.rl.fused.pps`), returning what
     :func:`_pps_sb` returns, and ``compile_seconds`` (the first offline chunk's and the first
     fine-tuning chunk's wall time, their compilations included). ``init`` ("sb2" or None) becomes the
     fused SAC's ``net_init``, ``sac_algorithm`` ("sb2" or None) its ``algorithm``; both checked by
-    :func:`run_pps`."""
+    :func:`run_pps`; ``finetune_starts="tree"`` starts each fine-tuning episode at a state of the tree."""
     from pathrl.rl.fused import pps as fused_pps
 
     algo, carry = fused_pps.make_pps_sac(len(dataset), seed=seed, preset=preset, extra_buffer=finetune_steps,
@@ -541,7 +552,8 @@ def _pps_fused(dataset, seed, preset, backend, agent_kw, n_grad, checkpoints, fi
            "compile_seconds": offline["compile_seconds"]}
     if finetune_steps:
         online = fused_pps.finetune(algo, offline["carry"], finetune_steps, ft_schedule,
-                                    timeout_as_terminal=timeout_as_terminal, progress=progress)
+                                    timeout_as_terminal=timeout_as_terminal, progress=progress,
+                                    starts=dataset.states if finetune_starts == "tree" else None)
         out.update(online_states=online["states"], online_evaluations=online["evaluations"],
                    episode_returns=online["episode_returns"], train_seconds=out["train_seconds"] + online["seconds"],
                    compile_seconds=out["compile_seconds"] + online["compile_seconds"])

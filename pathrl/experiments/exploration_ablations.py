@@ -108,6 +108,11 @@ def _pps_ft_bootstrapped(key: str, label: str, finetune: int, control_key: str, 
     )
 
 
+#: ``pps_ft_long``'s change to PPS: 3e5 offline gradient steps, then 3e5 fine-tuning steps, bootstrapped.
+_PPS_FT_LONG = {"gradient_steps": PerStep(3), "finetune_steps": PerStep(3), "timeout_as_terminal": False,
+                "method": "pps_ft"}
+
+
 def _pps_ft_leads(key: str, control_key: str) -> tuple:
     """A fine-tuned PPS's leads: over SAC with the same env interaction, over SAC + ES and over SAC."""
     return (key, control_key), (key, ("sac", True)), (key, ("sac", False))
@@ -258,6 +263,30 @@ ABLATIONS: dict[str, Ablation] = {
             source=_SB2,
             extra={"leads": (("pps_sb2", "sac_sb2_fused:sac_sb2"), ("pps_sb2", "sac_sb2_fused:sac_es_sb2"),
                              ("pps_sb2", ("sac", False)))},
+        ),
+        Ablation(
+            "pps_ft_tree",
+            "`pps_ft_long` (3e5 offline gradient steps, then 3e5 online steps of fine-tuning that bootstrap through a "
+            "time-limit end) on the fused backend, with every fine-tuning episode starting at a state of the tree, drawn "
+            "uniformly, instead of at (0, 0) (`run_pps(finetune_starts=\"tree\")`); evaluations still start at (0, 0). "
+            "The planner steered the simulator from each of those states, so a simulator can be reset there; a real robot "
+            "cannot be put in a uniform exploring start. Made after `pps_ft_b256`'s first three seeds showed no gain, and "
+            "after online SAC + ES, bootstrapped for the same 4e5 env steps, scored 106.8-109.8 on the same seeds, above "
+            "PPS + fine-tuning from (0, 0): the fine-tuning's start states were the one difference left. Controls: the "
+            "same PPS fine-tuned from (0, 0) on the fused backend (the change alone; `pps_ft_long` ran on sbx), and online "
+            "SAC + ES bootstrapped for the same 4e5 env steps (the same env interaction, with exploring starts).",
+            "Issue 16, item 4: a PPS variant at a median of at least 105 (`pps_ft_long`: 104.3), with its lead over "
+            "SAC + ES, SAC and the controls with the same env interaction.",
+            (Variant("pps_ft_tree", "PPS (3e5) + 3e5 fine-tuning from the tree's states, bootstrapped (fused)",
+                     ("pps", False), {**_PPS_FT_LONG, "backend": "fused", "finetune_starts": "tree"},
+                     "pathrl.experiments.exploration:run_pps"),
+             Variant("pps_ft_fused", "PPS (3e5) + 3e5 fine-tuning, bootstrapped (fused)", ("pps", False),
+                     {**_PPS_FT_LONG, "backend": "fused"}, "pathrl.experiments.exploration:run_pps"),
+             Variant("sac_es_4x_boot", "SAC + ES, 4e5 steps, bootstrapped", ("sac", True),
+                     {"steps": PerStep(4), "timeout_as_terminal": False})),
+            extra={"leads": (("pps_ft_tree", "pps_ft_fused"), ("pps_ft_tree", "sac_es_4x_boot"),
+                             ("pps_ft_tree", "pps_ft_long:sac_4x_boot"), ("pps_ft_tree", ("sac", True)),
+                             ("pps_ft_tree", ("sac", False)))},
         ),
         Ablation(
             "sac_init",

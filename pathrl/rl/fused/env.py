@@ -23,6 +23,7 @@ from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from pathrl._backend import jax_namespace
 from pathrl.envs.double_integrator import DEFAULT_LIMITS, _zoh_step
@@ -75,8 +76,28 @@ ES_AT_REST = "at_rest"
 EXPLORING_STARTS = (False, True, ES_AT_REST)
 
 
+class StartStates:
+    """``exploring_starts`` drawn from a set of states: each episode starts at one of ``states``
+    (float32, shape (n, 2)), uniformly. PPS's fine-tuning from the tree's states
+    (:func:`pathrl.rl.fused.pps.finetune`): the planner steered the simulator from every one of them,
+    so a simulator can be reset to them, unlike a real robot to a uniform state. Hashed and compared
+    by identity, so the algorithms' frozen dataclasses that hold it stay hashable."""
+
+    def __init__(self, states):
+        states = np.asarray(states, dtype=np.float32)
+        if states.ndim != 2 or states.shape[1] != OBS_DIM or len(states) == 0:
+            raise ValueError(f"states must have shape (n >= 1, {OBS_DIM}), got {states.shape}")
+        self.states = states
+
+    def __repr__(self) -> str:
+        return f"StartStates({len(self.states)} states)"
+
+
 def check_exploring_starts(exploring_starts):
-    """``exploring_starts`` as one of :data:`EXPLORING_STARTS` (a bool, or :data:`ES_AT_REST`)."""
+    """``exploring_starts`` as one of :data:`EXPLORING_STARTS` (a bool, or :data:`ES_AT_REST`), or a
+    :class:`StartStates`."""
+    if isinstance(exploring_starts, StartStates):
+        return exploring_starts
     if isinstance(exploring_starts, str):
         if exploring_starts != ES_AT_REST:
             raise ValueError(f"exploring_starts must be a bool or {ES_AT_REST!r}, got {exploring_starts!r}")
@@ -86,7 +107,11 @@ def check_exploring_starts(exploring_starts):
 
 def start_state(key, exploring_starts) -> jax.Array:
     """(0, 0), or with ``exploring_starts`` a state uniform over the box of Table 1; with
-    :data:`ES_AT_REST`, the same draw with the velocity set to 0 (so the positions are those of ``True``)."""
+    :data:`ES_AT_REST`, the same draw with the velocity set to 0 (so the positions are those of ``True``);
+    with a :class:`StartStates`, one of its states, uniformly."""
+    if isinstance(exploring_starts, StartStates):
+        states = jnp.asarray(exploring_starts.states)
+        return states[jax.random.randint(key, (), 0, states.shape[0])]
     if not exploring_starts:
         return jnp.zeros(OBS_DIM, jnp.float32)
     lo = jnp.asarray(DEFAULT_LIMITS.state_low, jnp.float32)

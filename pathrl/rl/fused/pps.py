@@ -147,7 +147,7 @@ def train_offline(algo: SAC, carry: Carry, gradient_steps: int, checkpoints: Ite
 
 
 def finetune(algo: SAC, carry: Carry, steps: int, eval_episodes=(), timeout_as_terminal: bool = False,
-             progress: bool = False) -> dict:
+             progress: bool = False, starts=None) -> dict:
     """PPS + fine-tuning on the fused backend: ``steps`` env steps of online SAC from ``carry``, as
     :func:`pathrl.rl.pps.finetune`: the step counter ``t`` back to 0 (``reset_num_timesteps=True``),
     ``learning_starts = 0`` (no random warm-up: the buffer is full already), the env reset to (0, 0)
@@ -156,17 +156,21 @@ def finetune(algo: SAC, carry: Carry, steps: int, eval_episodes=(), timeout_as_t
     tree's transitions still in the buffer. Evaluates after the fine-tuning's episodes numbered in
     ``eval_episodes`` (counted from 1, as a fresh :class:`~pathrl.rl.callbacks.EpisodeEvaluator`).
 
+    ``starts`` (states, shape (n, 2)) starts every fine-tuning episode at one of them instead
+    (:class:`~pathrl.rl.fused.env.StartStates`; the evaluations still start at (0, 0)).
+
     Returns :func:`pathrl.rl.fused.loop.train_from`'s dict (``states``, ``episode_returns``,
     ``evaluations``, ``compile_seconds``, ``carry``) and ``seconds``.
     """
     import dataclasses
 
     steps = check_int("steps", steps, low=1)
+    es = False if starts is None else fenv.StartStates(starts)
     online = dataclasses.replace(algo, learning_starts=0, timeout_as_terminal=bool(timeout_as_terminal),
-                                 exploring_starts=False)
+                                 exploring_starts=es)
     # the env of pathrl.rl.pps.finetune's caller starts at (0, 0); the key draws nothing without
     # exploring starts
-    start = carry._replace(t=jnp.zeros((), jnp.int32), env=fenv.reset(carry.key, exploring_starts=False))
+    start = carry._replace(t=jnp.zeros((), jnp.int32), env=fenv.reset(carry.key, exploring_starts=es))
     t0 = time.perf_counter()
     out = train_from(online, start, steps, eval_episodes, progress=progress, desc="PPS fine-tuning (fused)")
     jax.block_until_ready(out["carry"])
