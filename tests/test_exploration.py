@@ -744,6 +744,22 @@ def test_pps_ft_tree_is_pps_ft_long_on_fused_from_the_trees_states_beside_its_tw
     assert ("pps_ft_tree", "pps_ft_fused") in leads and ("pps_ft_tree", "pps_ft_long:sac_4x_boot") in leads
 
 
+def test_an_ablation_row_on_another_grid_than_its_controls_gets_no_coverage_change_and_no_table2_cell():
+    from pathrl.experiments.exploration_ablation_report import _variant_row
+    from pathrl.experiments.exploration_ablations import Variant
+
+    def run(seed, cov, bins, steps):
+        return {"seed": seed, "score": 70.0 + seed, "reaches_g2": False, "coverage": cov, "coverage_visited": cov,
+                "bins": bins, "steps": steps, "algo": "sac", "states_counted": "training"}
+
+    v = Variant("sac_4x", "SAC, 4e5 steps", ("sac", False), {})
+    other = _variant_row(v, [(v, s, run(s, 7.0, 282, 400_000), run(s, 12.0, 141, 100_000)) for s in range(3)])
+    assert other["coverage_difference"] is None and other["cell"].startswith("not comparable: its coverage is on a "
+                                                                              "grid of 282 bins a dimension, its control's on 141")
+    same = _variant_row(v, [(v, s, run(s, 7.0 + s, 141, 100_000), run(s, 12.0, 141, 100_000)) for s in range(3)])
+    assert same["coverage_difference"] == pytest.approx(-4.0) and "paper 20.4%" in same["cell"]
+
+
 def test_pps_budget_run_scores_each_budget_and_the_rule():
     from pathrl.experiments.exploration_ablations import run_pps_budget
 

@@ -83,7 +83,14 @@ def _variant_row(v, pairs) -> dict:
         "paper_coverage": PAPER_COVERAGE.get(tuple(v.control)),
         "scores": scores, "control_scores": base,
     }
-    row["cell"] = _cell_text(row)
+    grids = {r.get("bins") for r in runs} | {c.get("bins") for c in controls}
+    if len(grids) > 1:  # e.g. online SAC for 4e5 steps on its own grid of 282 bins: no Table 2 cell
+        row.update(coverage_difference=None, coverage_low=None, coverage_high=None,
+                   grid=sorted({r.get("bins") for r in runs}), control_grid=sorted({c.get("bins") for c in controls}))
+        row["cell"] = (f"not comparable: its coverage is on a grid of {', '.join(map(str, row['grid']))} bins a "
+                       f"dimension, its control's on {', '.join(map(str, row['control_grid']))}")
+    else:
+        row["cell"] = _cell_text(row)
     return row
 
 
