@@ -742,6 +742,12 @@ def test_pps_ft_tree_is_pps_ft_long_on_fused_from_the_trees_states_beside_its_tw
     assert tree["sac_es_4x_boot"] == {**long["sac_4x_boot"], "exploring_starts": True}
     leads = ABLATIONS["pps_ft_tree"].extra["leads"]
     assert ("pps_ft_tree", "pps_ft_fused") in leads and ("pps_ft_tree", "pps_ft_long:sac_4x_boot") in leads
+    ((_, b256, _),) = ablation_jobs("pps_ft_tree_b256", [11], 100_000)
+    assert b256.kwargs == {**tree["pps_ft_tree"], "overrides": {"batch_size": 256}}
+    for _, other in ABLATIONS["pps_ft_tree_b256"].extra["leads"]:  # every sibling it reads is a real variant
+        if isinstance(other, str):
+            name, variant = other.split(":")
+            assert variant in {v.key for v in ABLATIONS[name].variants}, other
 
 
 def test_an_ablation_row_on_another_grid_than_its_controls_gets_no_coverage_change_and_no_table2_cell():

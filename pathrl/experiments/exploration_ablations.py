@@ -289,6 +289,24 @@ ABLATIONS: dict[str, Ablation] = {
                              ("pps_ft_tree", ("sac", False)))},
         ),
         Ablation(
+            "pps_ft_tree_b256",
+            "`pps_ft_tree` (3e5 offline gradient steps, then 3e5 fine-tuning steps from the tree's states, bootstrapped, "
+            "fused) with SAC's batch at 256, SB3's default, offline and online: the two changes that lifted online SAC + "
+            "ES (batch 256: 106.8, 108.0, 109.8 on seeds 11-13 in `pps_ft_b256`, against 103.0 and 105.2 at batch 64 "
+            "on seeds 11-12 in `pps_ft_tree`; exploring starts, which the tree's states stand in for). Fixed after those "
+            "runs and after `pps_ft_tree`'s first two seeds (103.6, 99.8), before any run of its own.",
+            "Issue 16, item 4: a PPS variant at a median of at least 105, with its lead over SAC + ES, SAC and online "
+            "SAC with the same env interaction (`pps_ft_long`'s, at batch 64: online SAC from (0, 0) stays at G1, "
+            "74.7 at either batch on seeds 11-13).",
+            (Variant("pps_ft_tree_b256", "PPS (3e5) + 3e5 fine-tuning from the tree's states, bootstrapped, batch 256 "
+                     "(fused)", ("pps", False), {**_PPS_FT_LONG, "backend": "fused", "finetune_starts": "tree",
+                                                  "overrides": {"batch_size": 256}},
+                     "pathrl.experiments.exploration:run_pps"),),
+            extra={"leads": (("pps_ft_tree_b256", "pps_ft_long:sac_4x_boot"), ("pps_ft_tree_b256", ("sac", True)),
+                             ("pps_ft_tree_b256", ("sac", False)), ("pps_ft_tree_b256", "pps_ft_tree:pps_ft_tree"),
+                             ("pps_ft_tree_b256", "pps_ft_long:pps_ft_long"))},
+        ),
+        Ablation(
             "sac_init",
             "SAC's backend and its networks' initialisation, apart. The control is the reproduction's SAC on the "
             "backend that made it: sbx in results/exploration (flax `Dense`: LeCun-normal kernels, zero biases), "
