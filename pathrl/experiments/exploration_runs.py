@@ -137,6 +137,9 @@ def ablation_summary(name: str, folder=None) -> str:
     def coverage(r):
         if r.get("coverage_box") is None or r.get("control_coverage_box") is None:
             return ""
+        if r.get("grid"):  # another grid than its control's: no change to give
+            return (f"; coverage {num(r['coverage_box'])}% on a grid of {'/'.join(map(str, r['grid']))} bins, not "
+                    f"comparable with its control's")
         change = {k: r.get(f"coverage_{k}") for k in ("difference", "low", "high")}
         return (f"; coverage {num(r['coverage_box'])}% against {num(r['control_coverage_box'])}%: "
                 f"{interval(change)}")
