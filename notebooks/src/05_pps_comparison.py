@@ -126,6 +126,14 @@ pp.rrt_panel(max_steps, seed=0)
 # coverage beside the paper's Table 2 (ours: mean ± standard deviation over the runs, [number of runs]), then the occupancy heatmap
 # of each method: the visits of all its runs summed over the bins of the coverage (empty bins are white). Compare where the deep-RL
 # agents without exploring starts go with where the tree goes.
+#
+# Our exploring-starts cells are 5-12 points above the paper's. What is an exploring start? The paper says only that "the initial
+# state of the double integrator is sampled uniformly", and a state is a position *and* a velocity. We draw both, uniform over the box.
+# The ablation `es_at_rest`, printed last, reads it the other way: a uniform position with the robot at rest, for all three agents
+# (11 seeds a side; each line: the median return, then the coverage, each against our reading, with the 95% interval of the
+# change). Starting at rest, the agents cover 18-27 points less, and the paper's 59-61% lies between the two readings for all
+# three. So an exploring-starts cell measures the velocity range of the starts as much as the agent, and the paper does not give
+# that range. A table of coverages is only comparable with another when the protocol behind it is fully written down.
 
 # %%
 full = exploration_runs.load_paper_configuration()
@@ -133,21 +141,8 @@ print(full.status())
 display(pp.coverage_table(full))
 fig = pp.occupancy_figure(full)
 save_figure(fig, "05_occupancy_committed")
-fig
-
-# %% [markdown]
-# Our exploring-starts cells are 5-12 points above the paper's. What is an exploring start? The paper says only that "the initial
-# state of the double integrator is sampled uniformly", and a state is a position *and* a velocity. We draw both, uniform over the box.
-# The ablation `es_at_rest` reads it the other way, a uniform position with the robot at rest, for all three agents (11 seeds a
-# side; each line: the median return, then the coverage, each against our reading, with the 95% interval of the change):
-
-# %%
+display(fig)
 print(exploration_runs.ablation_summary("es_at_rest"))
-
-# %% [markdown]
-# Starting at rest, the agents cover 18-27 points less, and the paper's 59-61% lies between the two readings for all three. So an
-# exploring-starts cell measures the velocity range of the starts as much as the agent, and the paper does not give that range.
-# A table of coverages is only comparable with another when the protocol behind it is fully written down.
 
 # %% [markdown]
 # ## 5. Returns, and their ceiling (Figure 3)
@@ -275,9 +270,20 @@ else:
 #
 # The ablation `pps_ft_bootstrap` puts the two findings together in one PPS variant, on seeds 11-21 that chose neither: $3 \times 10^5$
 # offline gradient steps on the tree, then $10^5$ online steps of fine-tuning that bootstrap at the time limit. It is compared with
-# PPS, with the online methods, and with online SAC bootstrapped for $2 \times 10^5$ steps, the same env interaction (the second
-# last summary). Its training returns were still rising at the end, so `pps_ft_long` triples the fine-tuning ($3 \times 10^5$ online
-# steps) against online SAC bootstrapped for the same $4 \times 10^5$ env steps (the last summary).
+# PPS, with the online methods, and with online SAC bootstrapped for $2 \times 10^5$ steps, the same env interaction (its summary
+# is the one named `pps_ft_bootstrap` below). Its training returns were still rising at the end, so `pps_ft_long` triples the fine-tuning ($3 \times 10^5$ online
+# steps) against online SAC bootstrapped for the same $4 \times 10^5$ env steps (`pps_ft_long`).
+#
+# The median of `pps_ft_long` stops short of the 105 we aimed for, and its training returns have levelled off. Two more changes
+# were tried, each fixed before its run:
+# - `pps_ft_b256` gives SAC SB3's batch of 256 instead of SB2's 64, which a four-seed pilot on online SAC + ES favoured. It was
+#   stopped after three seeds, for time.
+# - `pps_ft_tree` starts every fine-tuning episode at a state of the tree instead of at $(0, 0)$. A simulator can be reset to any
+#   state the planner steered it from, which a real robot cannot. It runs on the fused backend, beside its fused twin fine-tuned
+#   from $(0, 0)$, and was stopped after seven seeds.
+#
+# Each is shown beside online SAC + ES, bootstrapped for the same $4 \times 10^5$ env steps, the strongest online reference (the
+# last two summaries).
 
 # %%
 from pathrl.analysis import pps_budget
@@ -290,19 +296,6 @@ if sweep.figure is not None:
 print(exploration_runs.ablation_summary("timeout_terminal"))
 print(exploration_runs.ablation_summary("pps_ft_bootstrap"))
 print(exploration_runs.ablation_summary("pps_ft_long"))
-
-# %% [markdown]
-# The median of `pps_ft_long` stops short of the 105 we aimed for, and its training returns have levelled off. Two more changes
-# were tried, each fixed before its run:
-# - `pps_ft_b256` gives SAC SB3's batch of 256 instead of SB2's 64, which a four-seed pilot on online SAC + ES favoured. It was
-#   stopped after three seeds, for time.
-# - `pps_ft_tree` starts every fine-tuning episode at a state of the tree instead of at $(0, 0)$. A simulator can be reset to any
-#   state the planner steered it from, which a real robot cannot. It runs on the fused backend, beside its fused twin fine-tuned
-#   from $(0, 0)$, and was stopped after seven seeds.
-#
-# Each is shown beside online SAC + ES, bootstrapped for the same $4 \times 10^5$ env steps, the strongest online reference:
-
-# %%
 print(exploration_runs.ablation_summary("pps_ft_b256"))
 print(exploration_runs.ablation_summary("pps_ft_tree"))
 
