@@ -336,7 +336,9 @@ fig
 # What the committed runs add (section 5's verdict and claims): coverage and *where* a policy goes are PPS's. 21 of its 22 runs end
 # at $G_2$, and no run of SAC from $(0, 0)$ does. Given a budget that was chosen on seeds 0-10 and tested on 22 others before it was
 # adopted ($3 \times 10^5$ gradient steps, three per transition of the tree), PPS's return beats SAC's, DDPG's and PPO's, each by
-# an interval that excludes 0. Two causes shaped that result, each tested on its own.
+# an interval that excludes 0. That holds for the SAC the reproduction runs (SAC v2, SB3's). With the paper's own, SB2's SAC v1, for
+# both PPS and online SAC, it does not hold at that budget (the ablation `pps_sb2_sac`: 53.1 against 55.6 on seeds 0-10). Two
+# causes shaped the result, each tested on its own.
 # - How SB2 stored a time-limit end: as a terminal state, which tells every online critic that the state at step 100 has no
 #   future. Bootstrapping there instead raises the medians of PPO and SAC, with and without exploring starts, by 23 to 61 points,
 #   so the paper's ordering owes much to it.
