@@ -657,11 +657,11 @@ def test_the_paper_configuration_trains_pps_for_the_stated_budget_and_pps_budget
 
     assert PPS_GRADIENT_STEPS_PER_TRANSITION == 3
     for method in ("pps", "pps_ft"):
-        (job,) = make_jobs([0], 1000, methods=[(method, False)], backend="sbx")
+        (job,) = make_jobs([0], 1000, methods=[(method, False)], backend="sb3")
         assert job.kwargs["gradient_steps"] == 3000, method
-        (old,) = make_jobs([0], 1000, methods=[(method, False)], backend="sbx", sb2_settings=False)
+        (old,) = make_jobs([0], 1000, methods=[(method, False)], backend="sb3", sb2_settings=False)
         assert "gradient_steps" not in old.kwargs, method
-    (sb3_nets,) = make_jobs([0], 1000, methods=[("pps_sb3", False)], backend="sbx")
+    (sb3_nets,) = make_jobs([0], 1000, methods=[("pps_sb3", False)], backend="sb3")
     assert "gradient_steps" not in sb3_nets.kwargs  # an extension at SB3's settings, not the paper's
     ((_, budget, control),) = ablation_jobs("pps_budget", [0], 100_000)
     assert "gradient_steps" not in control.kwargs and "gradient_steps" not in budget.kwargs

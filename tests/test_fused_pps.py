@@ -2,6 +2,7 @@
 step, fine-tuning, seeding, SB2's SAC and what the result records."""
 
 import dataclasses
+import importlib.util
 
 import numpy as np
 import pytest
@@ -204,12 +205,13 @@ def test_sb2s_sac_runs_on_fused_and_is_refused_elsewhere(monkeypatch):
 
     monkeypatch.setattr("pathrl.planning.rrt.grow_lqr_rrt", no_tree)
     with pytest.raises(ValueError, match=r"^sac_algorithm='sb2' \(SB2's SAC v1\) runs on backend='fused' only, "
-                                         r"got backend='sbx'[^\n]*$"):
-        run_pps(0, TREE, backend="sbx", sac_algorithm="sb2")
+                                         r"got backend='sb3'[^\n]*$"):
+        run_pps(0, TREE, backend="sb3", sac_algorithm="sb2")
     with pytest.raises(ValueError, match=r"^sac_algorithm must be one of \[None, 'sb2'\], got 'v1'$"):
         run_pps(0, TREE, backend="fused", sac_algorithm="v1")
-    with pytest.raises(ValueError, match=r"^init='sb2' needs backend='sb3'"):
-        run_pps(0, TREE, backend="sbx", init="sb2")
+    if importlib.util.find_spec("sbx") is not None:  # the test install has no sbx; the course's has
+        with pytest.raises(ValueError, match=r"^init='sb2' needs backend='sb3'"):
+            run_pps(0, TREE, backend="sbx", init="sb2")
     with pytest.raises(ValueError, match="preset 'sb2' only"):
         run_pps(0, TREE, backend="fused", preset="sb3")
     with pytest.raises(ValueError, match="^backend must be one of"):
@@ -253,5 +255,5 @@ def test_run_pps_finetune_starts_tree_is_recorded_and_refused_where_it_cannot_ru
     assert "finetune_starts" not in run_pps(0, 300, **kw)
     with pytest.raises(ValueError, match=r"^finetune_starts must be None or 'tree', got 'box'$"):
         run_pps(0, 300, finetune_starts="box", **kw)
-    with pytest.raises(ValueError, match=r"needs backend='fused' and finetune_steps > 0, got backend='sbx'"):
-        run_pps(0, 300, finetune_starts="tree", **{**kw, "backend": "sbx"})
+    with pytest.raises(ValueError, match=r"needs backend='fused' and finetune_steps > 0, got backend='sb3'"):
+        run_pps(0, 300, finetune_starts="tree", **{**kw, "backend": "sb3"})
