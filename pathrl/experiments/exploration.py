@@ -363,7 +363,8 @@ def _train_fused(algo, exploring_starts, seed, steps, preset, timeout_as_termina
     from pathrl.rl.fused.env import ES_AT_REST
     from pathrl.rl.fused.loop import train
 
-    agent = fused.make(algo, preset, exploring_starts=ES_AT_REST if es_at_rest else exploring_starts, timeout_as_terminal=timeout_as_terminal,
+    starts = ES_AT_REST if es_at_rest else exploring_starts
+    agent = fused.make(algo, preset, exploring_starts=starts, timeout_as_terminal=timeout_as_terminal,
                        obs_clip=obs_clip, **agent_kw)
     if init is not None:  # run_online checked it (check_init): the fused SAC's or DDPG's net_init
         agent = dataclasses.replace(agent, net_init=init)
@@ -603,7 +604,7 @@ def make_jobs(seeds, steps: int, methods=None, preset: str = "sb2", backend: str
                     kw["method"] = algo
                 if algo == "pps_ft" and sb2_settings:
                     kw["timeout_as_terminal"] = SB2_JOB_SETTINGS["sac"]["timeout_as_terminal"]
-                if algo != "pps_sb3" and sb2_settings:
+                if sb2_settings and kw["preset"] == "sb2":
                     kw["gradient_steps"] = PPS_GRADIENT_STEPS_PER_TRANSITION * steps
                 fn = "pathrl.experiments.exploration:run_pps"
             if sb2_settings and fn.endswith("run_online") and kw["preset"] == "sb2":

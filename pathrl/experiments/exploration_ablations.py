@@ -100,17 +100,28 @@ def _pps_ft_bootstrapped(key: str, label: str, finetune: int, control_key: str, 
     ``overrides`` (SAC's constructor arguments, ``suffix`` in the SAC label) go to both."""
     more = {} if overrides is None else {"overrides": overrides}
     return (
-        Variant(key, label, ("pps", False),
-                {"gradient_steps": PerStep(3), "finetune_steps": PerStep(finetune), "timeout_as_terminal": False,
-                 "method": "pps_ft", **more}, "pathrl.experiments.exploration:run_pps"),
+        Variant(key, label, ("pps", False), {**_pps_ft_change(finetune), **more}, "pathrl.experiments.exploration:run_pps"),
         Variant(control_key, f"SAC, {1 + finetune}e5 steps, bootstrapped{suffix}", ("sac", False),
-                {"steps": PerStep(1 + finetune), "timeout_as_terminal": False, **more}),
+                _sac_bootstrapped(1 + finetune, overrides)),
     )
 
 
+def _pps_ft_change(finetune: int) -> dict:
+    """PPS's change into a fine-tuned PPS: 3e5 offline gradient steps (``pps_budget``), then
+    ``finetune`` x 1e5 online steps that bootstrap through a time-limit end (``timeout_terminal``)."""
+    return {"gradient_steps": PerStep(3), "finetune_steps": PerStep(finetune), "timeout_as_terminal": False,
+            "method": "pps_ft"}
+
+
+def _sac_bootstrapped(factor: int, overrides=None) -> dict:
+    """Online SAC's change into SAC for ``factor`` x 1e5 env steps, bootstrapped through a time-limit
+    end, with SAC's constructor ``overrides`` if given."""
+    return {"steps": PerStep(factor), "timeout_as_terminal": False,
+            **({} if overrides is None else {"overrides": overrides})}
+
+
 #: ``pps_ft_long``'s change to PPS: 3e5 offline gradient steps, then 3e5 fine-tuning steps, bootstrapped.
-_PPS_FT_LONG = {"gradient_steps": PerStep(3), "finetune_steps": PerStep(3), "timeout_as_terminal": False,
-                "method": "pps_ft"}
+_PPS_FT_LONG = _pps_ft_change(3)
 
 
 def _pps_ft_leads(key: str, control_key: str) -> tuple:
@@ -235,7 +246,7 @@ ABLATIONS: dict[str, Ablation] = {
             (*_pps_ft_bootstrapped("pps_ft_b256", "PPS (3e5) + 3e5 fine-tuning, bootstrapped, batch 256", 3,
                                    "sac_4x_boot_b256", {"batch_size": 256}, ", batch 256"),
              Variant("sac_es_4x_boot_b256", "SAC + ES, 4e5 steps, bootstrapped, batch 256", ("sac", True),
-                     {"steps": PerStep(4), "timeout_as_terminal": False, "overrides": {"batch_size": 256}})),
+                     _sac_bootstrapped(4, {"batch_size": 256}))),
             extra={"leads": (*_pps_ft_leads("pps_ft_b256", "sac_4x_boot_b256"), ("pps_ft_b256", "sac_es_4x_boot_b256"))},
         ),
         Ablation(
@@ -282,8 +293,7 @@ ABLATIONS: dict[str, Ablation] = {
                      "pathrl.experiments.exploration:run_pps"),
              Variant("pps_ft_fused", "PPS (3e5) + 3e5 fine-tuning, bootstrapped (fused)", ("pps", False),
                      {**_PPS_FT_LONG, "backend": "fused"}, "pathrl.experiments.exploration:run_pps"),
-             Variant("sac_es_4x_boot", "SAC + ES, 4e5 steps, bootstrapped", ("sac", True),
-                     {"steps": PerStep(4), "timeout_as_terminal": False})),
+             Variant("sac_es_4x_boot", "SAC + ES, 4e5 steps, bootstrapped", ("sac", True), _sac_bootstrapped(4))),
             extra={"leads": (("pps_ft_tree", "pps_ft_fused"), ("pps_ft_tree", "sac_es_4x_boot"),
                              ("pps_ft_tree", "pps_ft_long:sac_4x_boot"), ("pps_ft_tree", ("sac", True)),
                              ("pps_ft_tree", ("sac", False)))},

@@ -73,7 +73,6 @@ class Transition(NamedTuple):
 #: robot at rest (velocity 0). ``True`` is the reading of the reproduction: the whole state uniform
 #: over the box of Table 1.
 ES_AT_REST = "at_rest"
-EXPLORING_STARTS = (False, True, ES_AT_REST)
 
 
 class StartStates:
@@ -94,8 +93,7 @@ class StartStates:
 
 
 def check_exploring_starts(exploring_starts):
-    """``exploring_starts`` as one of :data:`EXPLORING_STARTS` (a bool, or :data:`ES_AT_REST`), or a
-    :class:`StartStates`."""
+    """``exploring_starts`` as a bool, :data:`ES_AT_REST` or a :class:`StartStates`."""
     if isinstance(exploring_starts, StartStates):
         return exploring_starts
     if isinstance(exploring_starts, str):
