@@ -176,11 +176,12 @@ def build_parser() -> argparse.ArgumentParser:
                    choices=["exit_trap", "backend_check", "figure3", "rotation", "curriculum", "ppo_update",
                             "pps_budget", "ddpg_obs_clip", "timeout_terminal", "net_size", "batch_size", "pps_horizon30",
                             "sac_init", "sac_init_fused", "sac_sb2_fused", "ddpg_sb2_nets", "ddpg_sb2_noise", "pps_ft_bootstrap",
-                            "pps_ft_long", "pps_ft_b256", "es_at_rest", "pps_sb2_sac", "pps_ft_tree", "pps_ft_tree_b256"],
+                            "pps_ft_long", "pps_ft_b256", "es_at_rest", "pps_sb2_sac", "pps_ft_tree", "pps_ft_tree_b256",
+                            "pps_ft_net256"],
                    help="run one named ablation into <results>/<experiment>/ablations/NAME (path-following: exit_trap, "
                         "backend_check, figure3, rotation, curriculum, ppo_update; exploration: pps_budget, ddpg_obs_clip, timeout_terminal, "
                         "net_size, batch_size, pps_horizon30, sac_init, sac_init_fused, sac_sb2_fused, ddpg_sb2_nets, ddpg_sb2_noise, "
-                        "pps_ft_bootstrap, pps_ft_long, pps_ft_b256, es_at_rest, pps_sb2_sac, pps_ft_tree, pps_ft_tree_b256, "
+                        "pps_ft_bootstrap, pps_ft_long, pps_ft_b256, es_at_rest, pps_sb2_sac, pps_ft_tree, pps_ft_tree_b256, pps_ft_net256, "
                         "5 seeds by default)")
     r.add_argument("--first-seed", type=_index, default=0, metavar="K",
                    help="exploration --ablation: seeds K, K+1, ... (default 0); a test on seeds that chose none of "

@@ -750,6 +750,20 @@ def test_pps_ft_tree_is_pps_ft_long_on_fused_from_the_trees_states_beside_its_tw
             assert variant in {v.key for v in ABLATIONS[name].variants}, other
 
 
+def test_pps_ft_net256_is_pps_ft_long_with_256_unit_networks_and_every_sibling_lead_names_a_real_variant():
+    from pathrl.experiments.exploration_ablations import ABLATIONS, ablation_jobs
+
+    long = {j.name.split("-")[0]: j.kwargs for _, j, _ in ablation_jobs("pps_ft_long", [11], 100_000)}
+    ((_, net, control),) = ablation_jobs("pps_ft_net256", [11], 100_000)
+    assert net.kwargs == {**long["pps_ft_long"], "overrides": {"policy_kwargs": {"net_arch": [256, 256]}}}
+    assert control.name == "pps-s11"
+    for ablation in ABLATIONS.values():
+        for _, other in ablation.extra.get("leads", ()):
+            if isinstance(other, str) and ":" in other:
+                name, variant = other.split(":")
+                assert variant in {v.key for v in ABLATIONS[name].variants}, (ablation.name, other)
+
+
 def test_an_ablation_row_on_another_grid_than_its_controls_gets_no_coverage_change_and_no_table2_cell():
     from pathrl.experiments.exploration_ablation_report import _variant_row
     from pathrl.experiments.exploration_ablations import Variant

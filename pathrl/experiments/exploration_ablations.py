@@ -250,6 +250,24 @@ ABLATIONS: dict[str, Ablation] = {
             extra={"leads": (*_pps_ft_leads("pps_ft_b256", "sac_4x_boot_b256"), ("pps_ft_b256", "sac_es_4x_boot_b256"))},
         ),
         Ablation(
+            "pps_ft_net256",
+            "`pps_ft_long` (3e5 offline gradient steps, then 3e5 online steps of fine-tuning that bootstrap through a "
+            "time-limit end, on sbx) with SAC's actor and critics at [256, 256] instead of SB2's [64, 64], batch kept at "
+            "64, offline and online. Fixed before its run from `net_size` (seeds 0-10): [256, 256] networks alone raise "
+            "the offline PPS by +16.6 [+3.2, +31.4], the one change of the ablations so far whose gain to PPS holds, "
+            "while `pps_ft_long`'s training returns had levelled off 10-20 below the optimum. Seeds 11-21, as "
+            "`pps_ft_long`, so the two pair seed by seed and the change is the networks alone.",
+            "Issue 16, item 4: a PPS variant at a median of at least 105 (`pps_ft_long`: 104.3), with its lead over "
+            "SAC + ES, SAC and online SAC with the same env interaction (`pps_ft_long`'s, 4e5 steps bootstrapped, at "
+            "[64, 64]: online SAC with [256, 256] networks gained +2.8 [-0.9, +10.9] in `net_size`, not settled, and "
+            "stayed at G1).",
+            (Variant("pps_ft_net256", "PPS (3e5) + 3e5 fine-tuning, bootstrapped, [256, 256] nets", ("pps", False),
+                     {**_PPS_FT_LONG, "overrides": {"policy_kwargs": {"net_arch": [256, 256]}}},
+                     "pathrl.experiments.exploration:run_pps"),),
+            extra={"leads": (("pps_ft_net256", "pps_ft_long:sac_4x_boot"), ("pps_ft_net256", ("sac", True)),
+                             ("pps_ft_net256", ("sac", False)), ("pps_ft_net256", "pps_ft_long:pps_ft_long"))},
+        ),
+        Ablation(
             "es_at_rest",
             "Exploring starts read as a position uniform over [-10, 10] with the robot at rest (velocity 0), instead of "
             "the whole state uniform over the box of Table 1. The paper says only \"the initial state of the double "
