@@ -5,7 +5,8 @@ critic trace, ``trace.png``) and ``summary.json``, written from the finished run
 A variant is compared with its control (the same method, seeds and settings but the one change) by
 the difference of median returns and its 95% bootstrap interval
 (:func:`~pathrl.analysis.evaluation.median_difference_interval`); the change is settled when the
-interval excludes 0. Coverage is compared in both readings of the grid
+interval excludes 0, and with fewer than :data:`MIN_RUNS_FOR_INTERVAL` runs a side there is no
+interval and nothing is settled. Coverage is compared in both readings of the grid
 (:func:`~pathrl.experiments.exploration_report.table2_coverage`), and against the paper's Table 2
 cell of the control's method (within ±5 points, as ``claims.md`` checks it).
 """
@@ -30,18 +31,31 @@ from pathrl.experiments.exploration_report import (
 TARGET_MEDIAN = 105.0
 
 
+#: The fewest runs a side for which a 95% interval of a difference of medians is given. Below it
+#: no interval can be honest: the widest interval n runs give for a median, [min, max], misses the
+#: true median with probability 2^(1-n) for any continuous distribution (n = 5: 6.25%), so a
+#: distribution-free 95% interval needs n >= 6; a percentile bootstrap over fewer runs is only
+#: their spread (2 runs: "holds" for any two runs above their control's). With fewer runs the difference is given without an
+#: interval, and its verdict is "not settled" at best.
+MIN_RUNS_FOR_INTERVAL = 6
+
+
 def _interval(a, b):
+    """The difference of medians of ``a`` and ``b`` and its 95% bootstrap interval, or the
+    difference alone (``None`` bounds) when a side has fewer than :data:`MIN_RUNS_FOR_INTERVAL` runs."""
     from pathrl.analysis.evaluation import median_difference_interval
 
-    if len(a) < 2 or len(b) < 2:  # one run a side: a difference, but no interval
-        return (float(np.median(a) - np.median(b)) if a and b else None), None, None
+    if min(len(a), len(b)) < MIN_RUNS_FOR_INTERVAL:
+        return (float(np.median(a) - np.median(b)) if len(a) and len(b) else None), None, None
     return median_difference_interval(a, b)
 
 
 def _fmt_interval(d, lo, hi) -> str:
     if d is None:
         return "-"
-    return f"{d:+.1f} (no interval: one run)" if lo is None else f"{d:+.1f} [{lo:+.1f}, {hi:+.1f}]"
+    if lo is None:
+        return f"{d:+.1f} (no interval: fewer than {MIN_RUNS_FOR_INTERVAL} runs a side)"
+    return f"{d:+.1f} [{lo:+.1f}, {hi:+.1f}]"
 
 
 def _mean(values):
@@ -260,7 +274,8 @@ def write_ablation(ablation, pairs, out, steps: int, n_seeds: int, command: str,
         way = "raises" if r["difference"] > 0 else "lowers"
         found.append(f"- {r['variant']} {way} the median return by {abs(r['difference']):.1f} against "
                      f"{r['control']} ({_fmt_interval(r['difference'], r['low'], r['high'])}): "
-                     + ("settled, the interval excludes 0." if r["settled"] else "not settled, the interval includes 0."))
+                     + {True: "settled, the interval excludes 0.", False: "not settled, the interval includes 0.",
+                        None: "not settled, too few runs for an interval."}[r["settled"]])
     found += _es_claims({tuple(v.control): r for v, r in zip(ablation.variants, rows)})
     leads = _leads(ablation, pairs, control_dirs)
     for r in leads:
