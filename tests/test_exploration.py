@@ -844,3 +844,23 @@ def test_trajectory_optimal_return_is_achievable_and_beats_the_dp_policy():
     assert b.trajectory_optimal_return(horizon=40) == value  # deterministic (and cached)
     with pytest.raises(ValueError, match="start"):
         b.trajectory_optimal_return(start=(11.0, 0.0))
+
+
+def test_a_lead_over_a_sibling_with_fewer_seeds_compares_the_same_seeds_only(tmp_path):
+    """``pps_ft_net256``'s lead over ``pps_ft_tree:sac_es_4x_boot``: the sibling has seeds 11-17 only,
+    so the lead is over the seeds both have, not this variant's every run against the sibling's few."""
+    import json
+
+    from pathrl.experiments.exploration_ablation_report import _leads
+    from pathrl.experiments.exploration_ablations import ABLATIONS
+
+    ablation = ABLATIONS["pps_ft_net256"]
+    variant = ablation.variants[0]
+    mine = {s: {"seed": s, "score": 100.0 + s, "steps": 100_000} for s in range(11, 22)}
+    (tmp_path / "pps_ft_tree").mkdir()
+    for s in range(11, 18):
+        (tmp_path / "pps_ft_tree" / f"sac_es_4x_boot-s{s}.json").write_text(json.dumps({"seed": s, "score": 90.0}))
+    pairs = [(variant, s, r, None) for s, r in mine.items()]
+    row = next(r for r in _leads(ablation, pairs, [tmp_path / "pps_ft_net256"]) if "`pps_ft_tree`" in r["over"])
+    assert row["runs"] == row["other_runs"] == 7
+    assert row["median"] == 114.0 and row["difference"] == pytest.approx(24.0)  # median of seeds 11-17 only

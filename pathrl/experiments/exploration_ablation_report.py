@@ -198,8 +198,9 @@ def _leads(ablation, pairs, control_dirs) -> list[dict]:
             steps = next(iter(mine.values()))["steps"] if mine else None
             theirs = {r["seed"]: r for r in _committed(other[0], sorted(mine), None, steps, other[1], control_dirs)}
             label = method_label(*other)
-        a = [float(mine[s]["score"]) for s in sorted(mine)]
-        b = [float(theirs[s]["score"]) for s in sorted(theirs)]
+        common = sorted(set(mine) & set(theirs))  # the same seeds: a sibling may have fewer
+        a = [float(mine[s]["score"]) for s in common]
+        b = [float(theirs[s]["score"]) for s in common]
         d, lo, hi = _interval(a, b)
         rows.append({"variant": next(v.label for v in ablation.variants if v.key == key), "over": label,
                      "runs": len(a), "other_runs": len(b),

@@ -260,12 +260,15 @@ ABLATIONS: dict[str, Ablation] = {
             "Issue 16, item 4: a PPS variant at a median of at least 105 (`pps_ft_long`: 104.3), with its lead over "
             "SAC + ES, SAC and online SAC with the same env interaction (`pps_ft_long`'s, 4e5 steps bootstrapped, at "
             "[64, 64]: online SAC with [256, 256] networks gained +2.8 [-0.9, +10.9] in `net_size`, not settled, and "
-            "stayed at G1).",
+            "stayed at G1), and its lead over the strongest online reference, online SAC + ES bootstrapped for the same "
+            "4e5 env steps (`pps_ft_tree`'s, seeds 11-17 only; this lead was added after the first two seeds, and "
+            "the variant itself was not changed).",
             (Variant("pps_ft_net256", "PPS (3e5) + 3e5 fine-tuning, bootstrapped, [256, 256] nets", ("pps", False),
                      {**_PPS_FT_LONG, "overrides": {"policy_kwargs": {"net_arch": [256, 256]}}},
                      "pathrl.experiments.exploration:run_pps"),),
             extra={"leads": (("pps_ft_net256", "pps_ft_long:sac_4x_boot"), ("pps_ft_net256", ("sac", True)),
-                             ("pps_ft_net256", ("sac", False)), ("pps_ft_net256", "pps_ft_long:pps_ft_long"))},
+                             ("pps_ft_net256", ("sac", False)), ("pps_ft_net256", "pps_ft_long:pps_ft_long"),
+                             ("pps_ft_net256", "pps_ft_tree:sac_es_4x_boot"))},
         ),
         Ablation(
             "es_at_rest",
