@@ -274,16 +274,21 @@ else:
 # is the one named `pps_ft_bootstrap` below). Its training returns were still rising at the end, so `pps_ft_long` triples the fine-tuning ($3 \times 10^5$ online
 # steps) against online SAC bootstrapped for the same $4 \times 10^5$ env steps (`pps_ft_long`).
 #
-# The median of `pps_ft_long` stops short of the 105 we aimed for, and its training returns have levelled off. Two more changes
+# The median of `pps_ft_long` stops short of the 105 we aimed for, and its training returns have levelled off. Three more changes
 # were tried, each fixed before its run:
 # - `pps_ft_b256` gives SAC SB3's batch of 256 instead of SB2's 64, which a four-seed pilot on online SAC + ES favoured. It was
 #   stopped after three seeds, for time.
 # - `pps_ft_tree` starts every fine-tuning episode at a state of the tree instead of at $(0, 0)$. A simulator can be reset to any
 #   state the planner steered it from, which a real robot cannot. It runs on the fused backend, beside its fused twin fine-tuned
 #   from $(0, 0)$, and was stopped after seven seeds.
+# - `pps_ft_net256` gives SAC $[256, 256]$ networks instead of $[64, 64]$, offline and online. It is the one change whose
+#   gain to the offline PPS held (the ablation `net_size`: +16.6 [+3.2, +31.4] over 11 seeds), so capacity and fine-tuning are
+#   put together. Each run takes about 30 minutes, and it is not finished: its summary says how many of its 11 seeds are
+#   in. Below 6 runs a side no lead gets an interval, so none is settled: the widest interval $n$ runs give for a median,
+#   $[\min, \max]$, misses it with probability $2^{1-n}$, more than 5% for $n \le 5$.
 #
 # Each is shown beside online SAC + ES, bootstrapped for the same $4 \times 10^5$ env steps, the strongest online reference (the
-# last two summaries).
+# last three summaries).
 
 # %%
 from pathrl.analysis import pps_budget
@@ -298,6 +303,7 @@ print(exploration_runs.ablation_summary("pps_ft_bootstrap"))
 print(exploration_runs.ablation_summary("pps_ft_long"))
 print(exploration_runs.ablation_summary("pps_ft_b256"))
 print(exploration_runs.ablation_summary("pps_ft_tree"))
+print(exploration_runs.ablation_summary("pps_ft_net256"))
 
 # %% [markdown]
 # Our two extensions of PPS are in `pathrl reproduce exploration --extensions`: "PPS, SB3 nets" trains
