@@ -35,8 +35,8 @@ TARGET_MEDIAN = 105.0
 #: no interval can be honest: the widest interval n runs give for a median, [min, max], misses the
 #: true median with probability 2^(1-n) for any continuous distribution (n = 5: 6.25%), so a
 #: distribution-free 95% interval needs n >= 6; a percentile bootstrap over fewer runs is only
-#: their spread (2 runs: "holds" for any two runs above their control's). With fewer runs the difference is given without an
-#: interval, and its verdict is "not settled" at best.
+#: their spread (2 runs: "holds" for any two runs above their control's). With fewer runs the
+#: difference is given without an interval, and its verdict is "not settled" at best.
 MIN_RUNS_FOR_INTERVAL = 6
 
 
