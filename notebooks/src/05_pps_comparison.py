@@ -283,9 +283,9 @@ else:
 #   from $(0, 0)$, and was stopped after seven seeds.
 # - `pps_ft_net256` gives SAC $[256, 256]$ networks instead of $[64, 64]$, offline and online. It is the one change whose
 #   gain to the offline PPS held (the ablation `net_size`: +16.6 [+3.2, +31.4] over 11 seeds), so capacity and fine-tuning are
-#   put together. Each run takes 30-40 minutes, and it is not finished: its summary says how many of its 11 seeds are
-#   in. Below 6 runs a side no lead gets an interval, so none is settled: the widest interval $n$ runs give for a median,
-#   $[\min, \max]$, misses it with probability $2^{1-n}$, more than 5% for $n \le 5$.
+#   put together. Each of its 11 runs took 24-42 minutes, against about 7 at $[64, 64]$. (An ablation gives no lead an
+#   interval below 6 runs a side: the widest interval $n$ runs give for a median, $[\min, \max]$, misses it with probability
+#   $2^{1-n}$, more than 5% for $n \le 5$. So the three seeds of `pps_ft_b256` give no interval.)
 #
 # Each is shown beside online SAC + ES, bootstrapped for the same $4 \times 10^5$ env steps, the strongest online reference (the
 # last three summaries).
@@ -358,8 +358,8 @@ fig
 # three times the fine-tuning its median is 104.3: above the paper's best (SAC + ES, 99.7), but 11 below the optimum of 115. Neither
 # SB3's batch nor fine-tuning from the tree's states closed that gap, and online SAC with exploring starts, bootstrapped for the
 # same env steps, scored as high (105.2 on seven seeds). Capacity closed most of it. With $[256, 256]$ networks, the same fine-tuned
-# PPS has a median of 111.1 on the 6 of its 11 seeds run so far, 4 below the optimum. It is above its $[64, 64]$ self on every
-# seed, and above online SAC + ES with the same env interaction (+6.4 [+3.9, +7.7]). So the planner's data decide *which* goal the
+# PPS has a median of 111.1 over its 11 seeds, every run at $G_2$, 4 below the optimum. It is above its $[64, 64]$ self on every
+# seed (+6.8 [+4.7, +10.2]), and above online SAC + ES with the same env interaction (+5.9 [+3.2, +7.4]). So the planner's data decide *which* goal the
 # learner sees, and they stand in for exploring starts that a real robot cannot have. *How close* the learner gets to the optimum
 # is the learner's own work: its budget, its fine-tuning and the size of its networks.
 #
