@@ -50,7 +50,9 @@ def _interval(a, b):
     return median_difference_interval(a, b)
 
 
-def _fmt_interval(d, lo, hi) -> str:
+def format_interval(d, lo, hi) -> str:
+    """A difference with its 95% interval, "+1.2 [+0.3, +2.0]"; the difference alone, saying why, when
+    there is no interval (fewer than :data:`MIN_RUNS_FOR_INTERVAL` runs a side); "-" when unmeasured."""
     if d is None:
         return "-"
     if lo is None:
@@ -116,7 +118,7 @@ def _coverage_change(row) -> str:
     """The variant's coverage over the box minus its control's, in points, with its interval and
     whether it holds."""
     d, lo, hi = row["coverage_difference"], row["coverage_low"], row["coverage_high"]
-    return _fmt_interval(d, lo, hi) + (" **holds**" if lo is not None and (lo > 0 or hi < 0) else "")
+    return format_interval(d, lo, hi) + (" **holds**" if lo is not None and (lo > 0 or hi < 0) else "")
 
 
 def _cell_text(row) -> str:
@@ -148,7 +150,7 @@ def _es_claims(rows_by_control: dict) -> list[str]:
         what = (f"{method_label(algo)} scores higher without exploring starts" if better_without
                 else f"{method_label(algo)} gains from exploring starts")
         lines.append(f"- With this change, \"{what}\": {claim_verdict(d, lo, hi)} "
-                     f"(difference of medians {_fmt_interval(d, lo, hi)}; the reproduction's own verdict is in "
+                     f"(difference of medians {format_interval(d, lo, hi)}; the reproduction's own verdict is in "
                      "`../../claims.md`).")
     return lines
 
@@ -231,7 +233,7 @@ def _leads_table(leads) -> list[str]:
         med = "-" if r["median"] is None else f"{r['median']:.1f}"
         other = "-" if r["other_median"] is None else f"{r['other_median']:.1f}"
         lines.append(f"| {r['variant']} | {r['over']} | {r['runs']} ({r['other_runs']}) | {med} ({other}) "
-                     f"| {_fmt_interval(r['difference'], r['low'], r['high'])} | {r['verdict']} |")
+                     f"| {format_interval(r['difference'], r['low'], r['high'])} | {r['verdict']} |")
     return lines
 
 
@@ -264,7 +266,7 @@ def write_ablation(ablation, pairs, out, steps: int, n_seeds: int, command: str,
         cmed = "-" if r["control_median"] is None else f"{r['control_median']:.1f}"
         lines.append(
             f"| {r['variant']} | {r['runs']} (control {r['control_runs']}) | {med} ({cmed}) "
-            f"| {_fmt_interval(r['difference'], r['low'], r['high'])} | {r['g2']}/{r['runs']} "
+            f"| {format_interval(r['difference'], r['low'], r['high'])} | {r['g2']}/{r['runs']} "
             f"({r['control_g2']}/{r['control_runs']}) | {_pct(r['coverage_box'])} ({_pct(r['control_coverage_box'])}) "
             f"| {_coverage_change(r)} | {_pct(r['coverage_visited'])} ({_pct(r['control_coverage_visited'])}) | {r['cell']} |")
     found = []
@@ -274,7 +276,7 @@ def write_ablation(ablation, pairs, out, steps: int, n_seeds: int, command: str,
             continue
         way = "raises" if r["difference"] > 0 else "lowers"
         found.append(f"- {r['variant']} {way} the median return by {abs(r['difference']):.1f} against "
-                     f"{r['control']} ({_fmt_interval(r['difference'], r['low'], r['high'])}): "
+                     f"{r['control']} ({format_interval(r['difference'], r['low'], r['high'])}): "
                      + {True: "settled, the interval excludes 0.", False: "not settled, the interval includes 0.",
                         None: "not settled, too few runs for an interval."}[r["settled"]])
     found += _es_claims({tuple(v.control): r for v, r in zip(ablation.variants, rows)})
@@ -284,7 +286,7 @@ def write_ablation(ablation, pairs, out, steps: int, n_seeds: int, command: str,
             f" Its median, {r['median']:.1f}, {'reaches' if r['median'] >= TARGET_MEDIAN else 'is below'} the target of "
             f"{TARGET_MEDIAN:g}.")
         found.append(f"- {r['variant']} over {r['over']}: {r['verdict']} "
-                     f"({_fmt_interval(r['difference'], r['low'], r['high'])}).{reach}")
+                     f"({format_interval(r['difference'], r['low'], r['high'])}).{reach}")
     lines += _leads_table(leads)
     text = _readme(ablation, command, steps, n_seeds, "\n".join(lines), "\n".join(found), ["returns.png"], controls)
     (out / "README.md").write_text(text)
@@ -359,7 +361,7 @@ def _budget_table(rows, sac) -> list[str]:
         q = "-" if r["q_s0_median"] is None else f"{r['q_s0_median']:.1f}"
         mc = "-" if r["mc_median"] is None else f"{r['mc_median']:.1f}"
         lines.append(f"| {r['budget']} | {r['runs']} | {r['median']:.1f} [{r['min']:.1f}-{r['max']:.1f}] "
-                     f"| {r['g2']}/{r['runs']} | {q} | {mc} | {_fmt_interval(r['vs_sac'], r['low'], r['high'])} "
+                     f"| {r['g2']}/{r['runs']} | {q} | {mc} | {format_interval(r['vs_sac'], r['low'], r['high'])} "
                      f"| {r['verdict']} |")
     return lines
 

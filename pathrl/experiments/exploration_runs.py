@@ -117,6 +117,7 @@ def ablation_summary(name: str, folder=None) -> str:
     against its control's, with the interval of that change, and the leads, if any."""
     import math
 
+    from pathrl.experiments.exploration_ablation_report import format_interval
     from pathrl.resources import results_root
 
     folder = Path(folder) if folder is not None else results_root() / PAPER_CONFIGURATION / "ablations" / name
@@ -130,9 +131,7 @@ def ablation_summary(name: str, folder=None) -> str:
         return "-" if x is None or (isinstance(x, float) and math.isnan(x)) else f"{x:.1f}"
 
     def interval(r):
-        if r.get("difference") is None:
-            return "-"
-        return f"{r['difference']:+.1f}" + ("" if r.get("low") is None else f" [{r['low']:+.1f}, {r['high']:+.1f}]")
+        return format_interval(r.get("difference"), r.get("low"), r.get("high"))
 
     def coverage(r):
         if r.get("coverage_box") is None or r.get("control_coverage_box") is None:
@@ -144,7 +143,8 @@ def ablation_summary(name: str, folder=None) -> str:
         return (f"; coverage {num(r['coverage_box'])}% against {num(r['control_coverage_box'])}%: "
                 f"{interval(change)}")
 
-    lines = [f"ablation {name}, {summary.get('seeds')} seeds ({_shown(folder)}):"]
+    seeds = summary.get("seeds")
+    lines = [f"ablation {name}, {seeds} seed{'' if seeds == 1 else 's'} ({_shown(folder)}):"]
     for r in summary.get("rows", []):
         lines.append(f"  {r['variant']}: median {num(r.get('median'))} over {r.get('runs')} runs against "
                      f"{r['control']} {num(r.get('control_median'))}: {interval(r)}{coverage(r)}")
