@@ -366,7 +366,7 @@ def test_an_ablation_gives_no_interval_and_no_win_below_six_runs_a_side():
     from pathrl.experiments.exploration_ablation_report import (
         MIN_RUNS_FOR_INTERVAL,
         _interval,
-        format_interval,
+        format_difference,
     )
     from pathrl.experiments.exploration_report import claim_verdict
 
@@ -375,7 +375,7 @@ def test_an_ablation_gives_no_interval_and_no_win_below_six_runs_a_side():
         d, lo, hi = _interval([111.0 + i for i in range(n)], [74.0 + i for i in range(12)])
         assert d == pytest.approx(np.median([111.0 + i for i in range(n)]) - 79.5) and lo is hi is None
         assert claim_verdict(d, lo, hi) == "not settled"
-        assert "no interval: fewer than 6 runs a side" in format_interval(d, lo, hi)
+        assert "no interval: fewer than 6 runs a side" in format_difference(d, lo, hi)
     d, lo, hi = _interval([111.0 + i for i in range(6)], [74.0 + i for i in range(6)])
     assert lo is not None and lo > 0 and claim_verdict(d, lo, hi) == "holds"
     assert _interval([], [1.0] * 6) == (None, None, None)

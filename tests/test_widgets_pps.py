@@ -131,12 +131,14 @@ def test_the_paper_configuration_and_its_ablations_read_back(tmp_path):
 
 
 def test_ablation_summary_says_why_a_difference_has_no_interval(tmp_path):
-    """A difference of medians without bounds (fewer than 6 runs a side) is not shown as a bare number,
-    and one with bounds carries them; the leads keep their verdicts."""
+    """A difference without bounds is not shown as a bare number: it says why (fewer than 6 runs a side
+    for a difference of medians, fewer than 2 for a coverage change); one with bounds carries them, and the
+    leads keep their verdicts."""
     import json
 
-    rows = [{"variant": "A", "control": "PPS", "runs": 3, "median": 103.3, "control_median": 80.9,
-             "difference": 22.3, "low": None, "high": None},
+    rows = [{"variant": "A", "control": "PPS", "runs": 1, "median": 103.3, "control_median": 80.9,
+             "difference": 22.3, "low": None, "high": None, "coverage_box": 93.8, "control_coverage_box": 85.4,
+             "coverage_difference": 8.4, "coverage_low": None, "coverage_high": None},
             {"variant": "B", "control": "SAC", "runs": 11, "median": 60.0, "control_median": 50.0,
              "difference": 10.0, "low": 2.5, "high": 17.5}]
     leads = [{"variant": "A", "over": "SAC", "other_median": 46.8, "difference": 56.5, "low": None, "high": None,
@@ -144,7 +146,8 @@ def test_ablation_summary_says_why_a_difference_has_no_interval(tmp_path):
     (tmp_path / "summary.json").write_text(json.dumps({"seeds": 1, "rows": rows, "leads": leads}))
     text = er.ablation_summary("x", folder=tmp_path).splitlines()
     assert text[0].startswith("ablation x, 1 seed (")
-    assert text[1].endswith("+22.3 (no interval: fewer than 6 runs a side)")
+    assert text[1].endswith("+22.3 (no interval: fewer than 6 runs a side); coverage 93.8% against 85.4%: "
+                            "+8.4 (no interval: fewer than 2 runs a side)")  # a change of means: from 2 runs
     assert text[2].endswith("+10.0 [+2.5, +17.5]")
     assert text[3].endswith("+56.5 (no interval: fewer than 6 runs a side), not settled")
 

@@ -50,13 +50,19 @@ def _interval(a, b):
     return median_difference_interval(a, b)
 
 
-def format_interval(d, lo, hi) -> str:
+COVERAGE_MIN_RUNS = 2
+"""A coverage change is a difference of means (Table 2's), whose bootstrap interval exists from 2 runs a side
+(:func:`pathrl.analysis.path_metrics.difference_interval`); the rule of :data:`MIN_RUNS_FOR_INTERVAL` is about medians."""
+
+
+def format_difference(d, lo, hi, min_runs: int = MIN_RUNS_FOR_INTERVAL) -> str:
     """A difference with its 95% interval, "+1.2 [+0.3, +2.0]"; the difference alone, saying why, when
-    there is no interval (fewer than :data:`MIN_RUNS_FOR_INTERVAL` runs a side); "-" when unmeasured."""
+    there is no interval (fewer than ``min_runs`` runs a side: :data:`MIN_RUNS_FOR_INTERVAL` for a difference
+    of medians, :data:`COVERAGE_MIN_RUNS` for a coverage change); "-" when unmeasured."""
     if d is None:
         return "-"
     if lo is None:
-        return f"{d:+.1f} (no interval: fewer than {MIN_RUNS_FOR_INTERVAL} runs a side)"
+        return f"{d:+.1f} (no interval: fewer than {min_runs} runs a side)"
     return f"{d:+.1f} [{lo:+.1f}, {hi:+.1f}]"
 
 
@@ -118,7 +124,7 @@ def _coverage_change(row) -> str:
     """The variant's coverage over the box minus its control's, in points, with its interval and
     whether it holds."""
     d, lo, hi = row["coverage_difference"], row["coverage_low"], row["coverage_high"]
-    return format_interval(d, lo, hi) + (" **holds**" if lo is not None and (lo > 0 or hi < 0) else "")
+    return format_difference(d, lo, hi, COVERAGE_MIN_RUNS) + (" **holds**" if lo is not None and (lo > 0 or hi < 0) else "")
 
 
 def _cell_text(row) -> str:
@@ -150,7 +156,7 @@ def _es_claims(rows_by_control: dict) -> list[str]:
         what = (f"{method_label(algo)} scores higher without exploring starts" if better_without
                 else f"{method_label(algo)} gains from exploring starts")
         lines.append(f"- With this change, \"{what}\": {claim_verdict(d, lo, hi)} "
-                     f"(difference of medians {format_interval(d, lo, hi)}; the reproduction's own verdict is in "
+                     f"(difference of medians {format_difference(d, lo, hi)}; the reproduction's own verdict is in "
                      "`../../claims.md`).")
     return lines
 
@@ -233,7 +239,7 @@ def _leads_table(leads) -> list[str]:
         med = "-" if r["median"] is None else f"{r['median']:.1f}"
         other = "-" if r["other_median"] is None else f"{r['other_median']:.1f}"
         lines.append(f"| {r['variant']} | {r['over']} | {r['runs']} ({r['other_runs']}) | {med} ({other}) "
-                     f"| {format_interval(r['difference'], r['low'], r['high'])} | {r['verdict']} |")
+                     f"| {format_difference(r['difference'], r['low'], r['high'])} | {r['verdict']} |")
     return lines
 
 
@@ -266,7 +272,7 @@ def write_ablation(ablation, pairs, out, steps: int, n_seeds: int, command: str,
         cmed = "-" if r["control_median"] is None else f"{r['control_median']:.1f}"
         lines.append(
             f"| {r['variant']} | {r['runs']} (control {r['control_runs']}) | {med} ({cmed}) "
-            f"| {format_interval(r['difference'], r['low'], r['high'])} | {r['g2']}/{r['runs']} "
+            f"| {format_difference(r['difference'], r['low'], r['high'])} | {r['g2']}/{r['runs']} "
             f"({r['control_g2']}/{r['control_runs']}) | {_pct(r['coverage_box'])} ({_pct(r['control_coverage_box'])}) "
             f"| {_coverage_change(r)} | {_pct(r['coverage_visited'])} ({_pct(r['control_coverage_visited'])}) | {r['cell']} |")
     found = []
@@ -276,7 +282,7 @@ def write_ablation(ablation, pairs, out, steps: int, n_seeds: int, command: str,
             continue
         way = "raises" if r["difference"] > 0 else "lowers"
         found.append(f"- {r['variant']} {way} the median return by {abs(r['difference']):.1f} against "
-                     f"{r['control']} ({format_interval(r['difference'], r['low'], r['high'])}): "
+                     f"{r['control']} ({format_difference(r['difference'], r['low'], r['high'])}): "
                      + {True: "settled, the interval excludes 0.", False: "not settled, the interval includes 0.",
                         None: "not settled, too few runs for an interval."}[r["settled"]])
     found += _es_claims({tuple(v.control): r for v, r in zip(ablation.variants, rows)})
@@ -286,7 +292,7 @@ def write_ablation(ablation, pairs, out, steps: int, n_seeds: int, command: str,
             f" Its median, {r['median']:.1f}, {'reaches' if r['median'] >= TARGET_MEDIAN else 'is below'} the target of "
             f"{TARGET_MEDIAN:g}.")
         found.append(f"- {r['variant']} over {r['over']}: {r['verdict']} "
-                     f"({format_interval(r['difference'], r['low'], r['high'])}).{reach}")
+                     f"({format_difference(r['difference'], r['low'], r['high'])}).{reach}")
     lines += _leads_table(leads)
     text = _readme(ablation, command, steps, n_seeds, "\n".join(lines), "\n".join(found), ["returns.png"], controls)
     (out / "README.md").write_text(text)
@@ -361,7 +367,7 @@ def _budget_table(rows, sac) -> list[str]:
         q = "-" if r["q_s0_median"] is None else f"{r['q_s0_median']:.1f}"
         mc = "-" if r["mc_median"] is None else f"{r['mc_median']:.1f}"
         lines.append(f"| {r['budget']} | {r['runs']} | {r['median']:.1f} [{r['min']:.1f}-{r['max']:.1f}] "
-                     f"| {r['g2']}/{r['runs']} | {q} | {mc} | {format_interval(r['vs_sac'], r['low'], r['high'])} "
+                     f"| {r['g2']}/{r['runs']} | {q} | {mc} | {format_difference(r['vs_sac'], r['low'], r['high'])} "
                      f"| {r['verdict']} |")
     return lines
 

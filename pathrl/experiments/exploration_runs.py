@@ -117,7 +117,11 @@ def ablation_summary(name: str, folder=None) -> str:
     against its control's, with the interval of that change, and the leads, if any."""
     import math
 
-    from pathrl.experiments.exploration_ablation_report import format_interval
+    from pathrl.experiments.exploration_ablation_report import (
+        COVERAGE_MIN_RUNS,
+        MIN_RUNS_FOR_INTERVAL,
+        format_difference,
+    )
     from pathrl.resources import results_root
 
     folder = Path(folder) if folder is not None else results_root() / PAPER_CONFIGURATION / "ablations" / name
@@ -130,8 +134,8 @@ def ablation_summary(name: str, folder=None) -> str:
     def num(x):
         return "-" if x is None or (isinstance(x, float) and math.isnan(x)) else f"{x:.1f}"
 
-    def interval(r):
-        return format_interval(r.get("difference"), r.get("low"), r.get("high"))
+    def interval(r, min_runs=MIN_RUNS_FOR_INTERVAL):
+        return format_difference(r.get("difference"), r.get("low"), r.get("high"), min_runs)
 
     def coverage(r):
         if r.get("coverage_box") is None or r.get("control_coverage_box") is None:
@@ -141,7 +145,7 @@ def ablation_summary(name: str, folder=None) -> str:
                     f"comparable with its control's")
         change = {k: r.get(f"coverage_{k}") for k in ("difference", "low", "high")}
         return (f"; coverage {num(r['coverage_box'])}% against {num(r['control_coverage_box'])}%: "
-                f"{interval(change)}")
+                f"{interval(change, COVERAGE_MIN_RUNS)}")
 
     seeds = summary.get("seeds")
     lines = [f"ablation {name}, {seeds} seed{'' if seeds == 1 else 's'} ({_shown(folder)}):"]
