@@ -480,6 +480,11 @@ def _finite_split(values) -> tuple[np.ndarray, int]:
     return v[ok], int((~ok).sum())
 
 
+#: The fewest runs a side for which :func:`mean_interval` and :func:`difference_interval` give an
+#: interval of a mean: a bootstrap of one run has no spread.
+MIN_RUNS_FOR_MEAN_INTERVAL = 2
+
+
 def mean_interval(values, level: float = 0.95, n_resamples: int = 10_000, seed: int = 0) -> dict:
     """The mean over runs with a percentile bootstrap interval, counting every run.
 
@@ -492,7 +497,7 @@ def mean_interval(values, level: float = 0.95, n_resamples: int = 10_000, seed: 
     out = dict(mean=np.nan, lo=np.nan, hi=np.nan, n=int(v.size + n_bad), n_undefined=n_bad)
     if v.size:
         out["mean"] = float(v.mean())
-    if v.size > 1:
+    if v.size >= MIN_RUNS_FOR_MEAN_INTERVAL:
         rng = np.random.default_rng(seed)
         boot = v[rng.integers(0, v.size, (n_resamples, v.size))].mean(axis=1)
         out["lo"], out["hi"] = (float(q) for q in np.quantile(boot, [(1 - level) / 2, (1 + level) / 2]))
@@ -509,7 +514,7 @@ def difference_interval(a, b, level: float = 0.95, n_resamples: int = 10_000, se
                n_undefined=bad_a + bad_b)
     if va.size and vb.size:
         out["mean"] = float(va.mean() - vb.mean())
-    if va.size > 1 and vb.size > 1:
+    if min(va.size, vb.size) >= MIN_RUNS_FOR_MEAN_INTERVAL:
         rng = np.random.default_rng(seed)
         boot = (va[rng.integers(0, va.size, (n_resamples, va.size))].mean(axis=1)
                 - vb[rng.integers(0, vb.size, (n_resamples, vb.size))].mean(axis=1))

@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from pathrl.analysis.path_metrics import difference_interval
+from pathrl.analysis.path_metrics import MIN_RUNS_FOR_MEAN_INTERVAL, difference_interval
 from pathrl.experiments.exploration import PAPER_COVERAGE, method_label
 from pathrl.experiments.exploration_report import (
     COVERAGE_TOLERANCE,
@@ -50,15 +50,10 @@ def _interval(a, b):
     return median_difference_interval(a, b)
 
 
-COVERAGE_MIN_RUNS = 2
-"""A coverage change is a difference of means (Table 2's), whose bootstrap interval exists from 2 runs a side
-(:func:`pathrl.analysis.path_metrics.difference_interval`); the rule of :data:`MIN_RUNS_FOR_INTERVAL` is about medians."""
-
-
 def format_difference(d, lo, hi, min_runs: int = MIN_RUNS_FOR_INTERVAL) -> str:
     """A difference with its 95% interval, "+1.2 [+0.3, +2.0]"; the difference alone, saying why, when
     there is no interval (fewer than ``min_runs`` runs a side: :data:`MIN_RUNS_FOR_INTERVAL` for a difference
-    of medians, :data:`COVERAGE_MIN_RUNS` for a coverage change); "-" when unmeasured."""
+    of medians, :data:`~pathrl.analysis.path_metrics.MIN_RUNS_FOR_MEAN_INTERVAL` for a coverage change, a difference of means); "-" when unmeasured."""
     if d is None:
         return "-"
     if lo is None:
@@ -124,7 +119,7 @@ def _coverage_change(row) -> str:
     """The variant's coverage over the box minus its control's, in points, with its interval and
     whether it holds."""
     d, lo, hi = row["coverage_difference"], row["coverage_low"], row["coverage_high"]
-    return format_difference(d, lo, hi, COVERAGE_MIN_RUNS) + (" **holds**" if lo is not None and (lo > 0 or hi < 0) else "")
+    return format_difference(d, lo, hi, MIN_RUNS_FOR_MEAN_INTERVAL) + (" **holds**" if lo is not None and (lo > 0 or hi < 0) else "")
 
 
 def _cell_text(row) -> str:

@@ -117,11 +117,8 @@ def ablation_summary(name: str, folder=None) -> str:
     against its control's, with the interval of that change, and the leads, if any."""
     import math
 
-    from pathrl.experiments.exploration_ablation_report import (
-        COVERAGE_MIN_RUNS,
-        MIN_RUNS_FOR_INTERVAL,
-        format_difference,
-    )
+    from pathrl.analysis.path_metrics import MIN_RUNS_FOR_MEAN_INTERVAL
+    from pathrl.experiments.exploration_ablation_report import MIN_RUNS_FOR_INTERVAL, format_difference
     from pathrl.resources import results_root
 
     folder = Path(folder) if folder is not None else results_root() / PAPER_CONFIGURATION / "ablations" / name
@@ -145,7 +142,7 @@ def ablation_summary(name: str, folder=None) -> str:
                     f"comparable with its control's")
         change = {k: r.get(f"coverage_{k}") for k in ("difference", "low", "high")}
         return (f"; coverage {num(r['coverage_box'])}% against {num(r['control_coverage_box'])}%: "
-                f"{interval(change, COVERAGE_MIN_RUNS)}")
+                f"{interval(change, MIN_RUNS_FOR_MEAN_INTERVAL)}")
 
     seeds = summary.get("seeds")
     lines = [f"ablation {name}, {seeds} seed{'' if seeds == 1 else 's'} ({_shown(folder)}):"]
